@@ -35,6 +35,8 @@ enum Command {
     Estimate(commands::estimate::Args),
     /// Render a synthetic finger-camera dataset (images + exact masks).
     Dataset(commands::dataset::Args),
+    /// Train the float network on a dataset folder (needs the `train` feature).
+    Train(commands::train::Args),
     /// Inspect packages.
     #[command(subcommand)]
     Package(commands::package::Command),
@@ -49,6 +51,7 @@ fn main() -> ExitCode {
         Command::Simulate(a) => commands::simulate::run(a),
         Command::Estimate(a) => commands::estimate::run(a),
         Command::Dataset(a) => commands::dataset::run(a),
+        Command::Train(a) => commands::train::run(a),
         Command::Package(c) => commands::package::run(c),
     };
     match result {

@@ -6,6 +6,7 @@ pub mod infer;
 pub mod package;
 pub mod quantize;
 pub mod simulate;
+pub mod train;
 pub mod validate;
 
 use std::path::Path;
