@@ -35,8 +35,13 @@ enum Command {
     Estimate(commands::estimate::Args),
     /// Render a synthetic finger-camera dataset (images + exact masks).
     Dataset(commands::dataset::Args),
+    /// Pixel accuracy, IoU and Dice of float weights or a package on a labelled folder.
+    Evaluate(commands::evaluate::Args),
     /// Train the float network on a dataset folder (needs the `train` feature).
     Train(commands::train::Args),
+    /// Build and report the shipped trained weights (ruler, drill, pencil).
+    #[command(subcommand)]
+    Weights(commands::weights::Command),
     /// Inspect packages.
     #[command(subcommand)]
     Package(commands::package::Command),
@@ -51,8 +56,10 @@ fn main() -> ExitCode {
         Command::Simulate(a) => commands::simulate::run(a),
         Command::Estimate(a) => commands::estimate::run(a),
         Command::Dataset(a) => commands::dataset::run(a),
+        Command::Evaluate(a) => commands::evaluate::run(a),
         Command::Train(a) => commands::train::run(a),
         Command::Package(c) => commands::package::run(c),
+        Command::Weights(c) => commands::weights::run(c),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,46 +1,11 @@
 //! End-to-end tests of the `inhand` CLI on the shipped example model
 //! (`weights/example`, written by `cargo run -p quant --example make_example`).
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("workspace root")
-        .to_path_buf()
-}
-
-fn example() -> PathBuf {
-    root().join("weights/example")
-}
-
-fn inhand(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_inhand"))
-        .args(args)
-        .output()
-        .expect("running inhand")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = inhand(args);
-    assert!(
-        out.status.success(),
-        "inhand {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).expect("utf-8 output")
-}
-
-fn fails(args: &[&str]) -> String {
-    let out = inhand(args);
-    assert!(!out.status.success(), "inhand {args:?} should fail");
-    String::from_utf8(out.stderr).expect("utf-8 output")
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
+use common::{example, fails, inhand, ok, root, s};
 
 /// Quantize the example into `dir` and return the package path.
 fn quantize(dir: &Path) -> PathBuf {

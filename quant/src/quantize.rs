@@ -61,12 +61,13 @@ pub enum MaskReference {
     Float,
 }
 
-/// Pixel accuracy and intersection over union of predicted masks against reference masks,
-/// counted over all pixels of a set.
+/// Pixel accuracy, intersection over union and Dice of predicted masks against reference
+/// masks, counted over all pixels of a set.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct MaskMetrics {
     pub pixel_accuracy: f64,
     pub iou: f64,
+    pub dice: f64,
 }
 
 /// Pixel counts of a mask comparison.
@@ -92,7 +93,8 @@ impl MaskCounts {
         c
     }
 
-    /// Accuracy and IoU (an empty union, both masks empty everywhere, counts as IoU 1).
+    /// Accuracy, IoU and Dice (an empty union, both masks empty everywhere, counts as IoU and
+    /// Dice 1).
     pub fn metrics(&self) -> MaskMetrics {
         MaskMetrics {
             pixel_accuracy: if self.total == 0 {
@@ -104,6 +106,11 @@ impl MaskCounts {
                 1.0
             } else {
                 self.intersection as f64 / self.union as f64
+            },
+            dice: if self.union == 0 {
+                1.0
+            } else {
+                2.0 * self.intersection as f64 / (self.union + self.intersection) as f64
             },
         }
     }

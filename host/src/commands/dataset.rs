@@ -69,7 +69,13 @@ pub fn run(a: Args) -> Result<()> {
     let report = dataset::generate(&opts, &a.out, &|n| bar.set_position(n))?;
     bar.finish_and_clear();
     if let Some(path) = &a.sheet {
-        let samples: Vec<_> = report.kept.iter().map(|(i, m)| (i, m.as_slice())).collect();
+        let masks: Vec<[&[bool]; 1]> = report.kept.iter().map(|(_, m)| [m.as_slice()]).collect();
+        let samples: Vec<_> = report
+            .kept
+            .iter()
+            .zip(&masks)
+            .map(|((i, _), m)| (i, &m[..]))
+            .collect();
         let sheet = dataset::sheet::contact_sheet(&samples, 4);
         quant::image::save_png(path, &image::DynamicImage::ImageRgb8(sheet))
             .with_context(|| format!("writing contact sheet {}", path.display()))?;

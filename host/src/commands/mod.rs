@@ -2,12 +2,14 @@
 
 pub mod dataset;
 pub mod estimate;
+pub mod evaluate;
 pub mod infer;
 pub mod package;
 pub mod quantize;
 pub mod simulate;
 pub mod train;
 pub mod validate;
+pub mod weights;
 
 use std::path::Path;
 
@@ -63,6 +65,25 @@ impl Model {
             )?)))
         } else {
             Ok(Model::Float(quant::import::load(path)?))
+        }
+    }
+
+    /// `float32` or `int8`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Model::Float(_) => "float32",
+            Model::Package(_) => "int8",
+        }
+    }
+
+    /// The segmentation mask of one image: float32 reference (sigmoid > 0.5) or golden int8
+    /// model (logit > the package's threshold).
+    pub fn mask(&self, image: &quant::Tensor3<u8>) -> Vec<bool> {
+        match self {
+            Model::Float(w) => quant::float::infer(w, image).mask(),
+            Model::Package(p) => {
+                quant::golden::infer(p.stream(), image).mask(p.network.threshold)
+            }
         }
     }
 }

@@ -19,7 +19,7 @@ pub struct Args {
     #[arg(long)]
     out: PathBuf,
     /// Passes over the training split.
-    #[arg(long, default_value_t = 40, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(1..))]
     epochs: u32,
     /// Seed of the initial weights, the shuffling and the flips.
     #[arg(long, default_value_t = 2026)]
@@ -27,7 +27,7 @@ pub struct Args {
     /// Images per optimisation step.
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..))]
     batch_size: u32,
-    /// Adam's peak learning rate (cosine decay to 5 % of it).
+    /// Adam's peak learning rate (warm-up, then cosine decay to 5 % of it).
     #[arg(long, default_value_t = 2e-3)]
     learning_rate: f64,
     /// Stop after this many steps in all (quick checks).
@@ -51,34 +51,8 @@ pub fn run(_: Args) -> Result<()> {
 
 #[cfg(feature = "train")]
 pub fn run(a: Args) -> Result<()> {
-    use std::io::IsTerminal;
-
     use anyhow::{Context, bail};
-    use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-    use inhand_train::{Dataset, EpochSummary, TrainConfig};
-
-    struct Bar {
-        bar: ProgressBar,
-        last_test: String,
-    }
-
-    impl inhand_train::Progress for Bar {
-        fn start(&mut self, total_steps: usize) {
-            self.bar.set_length(total_steps as u64);
-        }
-        fn step(&mut self, epoch: usize, loss: f32) {
-            self.bar
-                .set_message(format!("epoch {epoch} loss {loss:.4}{}", self.last_test));
-            self.bar.inc(1);
-        }
-        fn epoch(&mut self, s: &EpochSummary) {
-            self.last_test = format!(" | test acc {:.2} %", s.test.pixel_accuracy);
-            self.bar.println(format!(
-                "epoch {:3}: loss {:.4}, test accuracy {:.2} %, IoU {:.4}, Dice {:.4} ({:.1} s)",
-                s.epoch, s.mean_loss, s.test.pixel_accuracy, s.test.iou, s.test.dice, s.seconds
-            ));
-        }
-    }
+    use inhand_train::{Dataset, TrainConfig};
 
     let metrics_path = inhand_train::metrics_path(&a.out);
     for p in [&a.out, &metrics_path] {
@@ -105,22 +79,10 @@ pub fn run(a: Args) -> Result<()> {
         max_steps: a.max_steps.map(|s| s as usize),
         ..TrainConfig::default()
     };
-    let bar = ProgressBar::new(0);
-    if a.json || !std::io::stderr().is_terminal() {
-        bar.set_draw_target(ProgressDrawTarget::hidden());
-    }
-    bar.set_style(
-        ProgressStyle::with_template("{msg:48} [{bar:30}] {pos}/{len} {elapsed_precise} eta {eta}")
-            .expect("static template")
-            .progress_chars("=> "),
-    );
-    let mut progress = Bar {
-        bar,
-        last_test: String::new(),
-    };
+    let mut progress = crate::progress::TrainBar::new(a.json);
     let trained = inhand_train::train(&data, &config, &mut progress)
         .with_context(|| format!("training on {}", a.data.display()))?;
-    progress.bar.finish_and_clear();
+    progress.finish();
     inhand_train::save(&trained, &a.out)
         .with_context(|| format!("writing {}", a.out.display()))?;
     let m = &trained.metrics;

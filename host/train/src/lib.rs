@@ -16,6 +16,7 @@ pub mod model;
 use std::path::Path;
 use std::time::Instant;
 
+use burn::grad_clipping::GradientClippingConfig;
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
 use burn::tensor::activation::sigmoid;
@@ -31,7 +32,7 @@ use quant::network::{IMAGE_HEIGHT, IMAGE_WIDTH, Network};
 
 pub use data::{Batch, Dataset, Example, Flip};
 pub use error::{Result, TrainError};
-pub use metrics::{Confusion, Quality, evaluate};
+pub use metrics::{Quality, evaluate};
 pub use model::InhandNet;
 
 /// Training settings.
@@ -39,7 +40,8 @@ pub use model::InhandNet;
 pub struct TrainConfig {
     pub epochs: usize,
     pub batch_size: usize,
-    /// Adam's peak learning rate; it decays along a cosine to `final_lr_fraction` of itself.
+    /// Adam's peak learning rate (after a short warm-up; it decays along a cosine to
+    /// `final_lr_fraction` of itself). Gradients are clipped to norm 1 per parameter tensor.
     pub learning_rate: f64,
     pub final_lr_fraction: f64,
     /// Seeds the initial weights, the shuffling and the flips.
@@ -51,7 +53,7 @@ pub struct TrainConfig {
 impl Default for TrainConfig {
     fn default() -> Self {
         Self {
-            epochs: 40,
+            epochs: 30,
             batch_size: 8,
             learning_rate: 2e-3,
             final_lr_fraction: 0.05,
@@ -96,9 +98,19 @@ impl TrainConfig {
         Ok(())
     }
 
-    /// Learning rate at `step` of `total` (cosine decay from the peak).
+    /// Steps of linear warm-up: 1/20 of the run, at most 200.
+    pub fn warmup_steps(total: usize) -> usize {
+        (total / 20).min(200)
+    }
+
+    /// Learning rate at `step` of `total`: linear warm-up from a tenth of the peak, then a
+    /// cosine decay to `final_lr_fraction` of it.
     pub fn learning_rate_at(&self, step: usize, total: usize) -> f64 {
-        let t = step as f64 / total.max(1) as f64;
+        let warmup = Self::warmup_steps(total);
+        if step < warmup {
+            return self.learning_rate * (0.1 + 0.9 * step as f64 / warmup as f64);
+        }
+        let t = (step - warmup) as f64 / (total - warmup).max(1) as f64;
         let floor = self.learning_rate * self.final_lr_fraction;
         floor + (self.learning_rate - floor) * 0.5 * (1.0 + (std::f64::consts::PI * t).cos())
     }
@@ -217,7 +229,9 @@ pub fn train(data: &Dataset, config: &TrainConfig, progress: &mut dyn Progress) 
     let device = Device::flex().autodiff();
     device.seed(config.seed);
     let mut model = InhandNet::from_weights(&initial_weights(config.seed), &device);
-    let mut optimizer = AdamConfig::new().init();
+    let mut optimizer = AdamConfig::new()
+        .with_grad_clipping(Some(GradientClippingConfig::Norm(1.0)))
+        .init();
     let mut rng = Pcg64Mcg::seed_from_u64(config.seed ^ 0x5348_5546_464C_4531);
 
     let n = data.train.len();
