@@ -1,9 +1,9 @@
 //! The shipped default package and sample image, built into the binary so that
 //! `inhand simulate` and `inhand estimate` run with no files from the user.
 //!
-//! The package is `weights/example/example.inhand` (made by `inhand quantize` from
-//! `weights/example/float.safetensors` on `weights/example/calib`; a test checks it is current)
-//! and the image is `weights/example/calib/000.png`.
+//! The package is the trained ruler's, `weights/ruler/ruler.inhand` (made by `inhand weights
+//! build`; a test checks it was quantized from `weights/ruler/float.safetensors`), and the image
+//! is the first of its held-out test images, `weights/ruler/sample.png`.
 
 use std::path::Path;
 
@@ -11,13 +11,13 @@ use anyhow::{Context, Result};
 use quant::Tensor3;
 use quant::package::Package;
 
-const PACKAGE: &[u8] = include_bytes!("../../weights/example/example.inhand");
-const IMAGE: &[u8] = include_bytes!("../../weights/example/calib/000.png");
+const PACKAGE: &[u8] = include_bytes!("../../weights/ruler/ruler.inhand");
+const IMAGE: &[u8] = include_bytes!("../../weights/ruler/sample.png");
 
 /// Name shown for the built-in package.
-pub const PACKAGE_NAME: &str = "weights/example/example.inhand (built in)";
+pub const PACKAGE_NAME: &str = "weights/ruler/ruler.inhand (built in)";
 /// Name shown for the built-in image.
-pub const IMAGE_NAME: &str = "weights/example/calib/000.png (built in)";
+pub const IMAGE_NAME: &str = "weights/ruler/sample.png (built in)";
 
 /// The default package.
 pub fn package() -> Result<Package> {

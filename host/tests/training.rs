@@ -117,6 +117,33 @@ mod with_trainer {
         assert_eq!(left, vec![std::ffi::OsString::from("data")], "nothing written");
     }
 
+    /// A run killed mid-way (Ctrl-C, OOM, a lost session) leaves neither weights nor metrics
+    /// nor a temporary file behind.
+    #[test]
+    fn an_interrupted_run_writes_nothing() {
+        let tmp = tempfile::tempdir().unwrap();
+        let data = tmp.path().join("data");
+        dataset(&data, "12");
+        let out = tmp.path().join("w.safetensors");
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_inhand"))
+            .args(["train", "--data", s(&data), "--out", s(&out), "--epochs", "100000"])
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Wait until the first epoch has been reported, so the kill lands inside training.
+        let mut stderr = std::io::BufReader::new(child.stderr.take().unwrap());
+        let mut line = String::new();
+        while !line.starts_with("epoch") {
+            line.clear();
+            let n = std::io::BufRead::read_line(&mut stderr, &mut line).unwrap();
+            assert!(n > 0, "inhand train ended before its first epoch");
+        }
+        child.kill().unwrap();
+        child.wait().unwrap();
+        let left: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(left, vec![std::ffi::OsString::from("data")], "nothing written");
+    }
+
     /// The whole `weights build` pipeline on a tiny set: every file it promises, a report that
     /// `weights report` reproduces from the JSON alone.
     #[test]

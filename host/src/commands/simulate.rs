@@ -18,7 +18,7 @@ use crate::defaults;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// The package to run (default: the built-in example package).
+    /// The package to run (default: the built-in trained ruler package).
     #[arg(long)]
     package: Option<PathBuf>,
     /// An 88x72 PNG (default: the built-in sample image).

@@ -45,9 +45,10 @@ pub struct BuildArgs {
     /// Training epochs.
     #[arg(long, default_value_t = 30)]
     epochs: u32,
-    /// Adam's peak learning rate.
-    #[arg(long, default_value_t = 2e-3)]
-    learning_rate: f64,
+    /// Adam's peak learning rate for every object (default: the object's, see
+    /// [`ObjectKind`] settings in `object_settings`).
+    #[arg(long)]
+    learning_rate: Option<f64>,
     /// Keep the rendered datasets in this folder (default: a temporary folder, deleted).
     #[arg(long)]
     keep_data: Option<PathBuf>,
@@ -61,6 +62,18 @@ pub fn paper_figures(object: ObjectKind) -> Option<(f64, f64)> {
         ObjectKind::Drill => Some((94.3, -0.8)),
         ObjectKind::Pencil => Some((96.0, -0.2)),
         ObjectKind::None => None,
+    }
+}
+
+/// Training settings that differ between objects: peak learning rate and whether conv5's bias
+/// starts at the object-fraction prior. The pencil covers ~7 % of the pixels; trained like the
+/// others (2e-3, bias 0) its Dice loss fell into "everything is pencil" in the second epoch
+/// (test accuracy 7.40 %, measured with this command), so it starts from the prior at 1e-3.
+#[cfg(feature = "train")]
+pub fn object_settings(object: ObjectKind) -> (f64, bool) {
+    match object {
+        ObjectKind::Pencil => (1e-3, true),
+        _ => (2e-3, false),
     }
 }
 
@@ -84,6 +97,7 @@ pub struct ObjectReport {
     pub test_images: usize,
     pub epochs: u32,
     pub learning_rate: f64,
+    pub output_bias_prior: bool,
     pub training_seconds: f64,
     pub training_threads: usize,
     pub quantize_seconds: f64,
@@ -149,7 +163,7 @@ pub fn report_markdown(reports: &[ObjectReport]) -> String {
         s += &format!(
             "\n### {n}\n\n\
              - data: {} generated images (seed {}), {} train / {} test\n\
-             - training: {} epochs, peak learning rate {}, {:.1} s on {} threads\n\
+             - training: {} epochs, peak learning rate {}{}, {:.1} s on {} threads\n\
              - quantization (training split as calibration): {:.1} s; int8 vs float32 masks agree on {:.2} % of test pixels\n\
              - float weights sha256 `{}`\n\
              - made by: `{}`\n\n\
@@ -160,6 +174,11 @@ pub fn report_markdown(reports: &[ObjectReport]) -> String {
             r.test_images,
             r.epochs,
             r.learning_rate,
+            if r.output_bias_prior {
+                ", conv5 bias started at the object-fraction prior"
+            } else {
+                ""
+            },
             r.training_seconds,
             r.training_threads,
             r.quantize_seconds,
@@ -236,10 +255,13 @@ fn build(a: BuildArgs) -> Result<()> {
 
         eprintln!("{name}: training {} epochs", a.epochs);
         let data = inhand_train::Dataset::load(&data_dir)?;
+        let (default_lr, output_bias_prior) = object_settings(object);
+        let learning_rate = a.learning_rate.unwrap_or(default_lr);
         let config = inhand_train::TrainConfig {
             epochs: a.epochs as usize,
-            learning_rate: a.learning_rate,
+            learning_rate,
             seed,
+            output_bias_prior,
             ..inhand_train::TrainConfig::default()
         };
         let mut progress = crate::progress::TrainBar::new(false);
@@ -298,19 +320,22 @@ fn build(a: BuildArgs) -> Result<()> {
         let report = ObjectReport {
             object,
             command: format!(
-                "cargo run --release --features train -- weights build --object {name} --out {} --count {} --seed {} --epochs {} --learning-rate {}",
+                "cargo run --release --features train -- weights build --object {name} --out {} --count {} --seed {} --epochs {}{}",
                 a.out.display(),
                 a.count,
                 a.seed,
                 a.epochs,
                 a.learning_rate
+                    .map(|lr| format!(" --learning-rate {lr}"))
+                    .unwrap_or_default()
             ),
             dataset_seed: seed,
             images: a.count,
             train_images: data.train.len(),
             test_images: data.test.len(),
             epochs: a.epochs,
-            learning_rate: a.learning_rate,
+            learning_rate,
+            output_bias_prior,
             training_seconds: trained.metrics.wall_seconds,
             training_threads: trained.metrics.threads,
             quantize_seconds,

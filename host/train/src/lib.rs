@@ -48,6 +48,11 @@ pub struct TrainConfig {
     pub seed: u64,
     /// Stop after this many optimisation steps in all (smoke tests); `None` runs every epoch.
     pub max_steps: Option<usize>,
+    /// Start conv5's bias at the logit of the training set's object fraction instead of 0, so
+    /// the first predictions are "mostly background" as the data is. For thin objects (pencils,
+    /// about 7 % of the pixels) a start at p = 0.5 everywhere lets Dice fall into the
+    /// "everything is object" basin (Dice 2f/(1+f)) and stay there.
+    pub output_bias_prior: bool,
 }
 
 impl Default for TrainConfig {
@@ -59,6 +64,7 @@ impl Default for TrainConfig {
             final_lr_fraction: 0.05,
             seed: 2026,
             max_steps: None,
+            output_bias_prior: false,
         }
     }
 }
@@ -194,6 +200,23 @@ pub fn initial_weights(seed: u64) -> FloatWeights {
     FloatWeights::new(convs).expect("finite initial weights of the network's shapes")
 }
 
+/// Fraction of object pixels over all masks of `examples`.
+pub fn object_fraction(examples: &[Example]) -> f64 {
+    let (on, all) = examples.iter().fold((0.0f64, 0usize), |(on, all), e| {
+        (on + e.mask.iter().map(|&m| m as f64).sum::<f64>(), all + e.mask.len())
+    });
+    on / all.max(1) as f64
+}
+
+/// `weights` with conv5's bias set to `ln(f / (1 - f))` (f clamped to [0.001, 0.999]).
+pub fn with_output_prior(weights: FloatWeights, fraction: f64) -> FloatWeights {
+    let f = fraction.clamp(0.001, 0.999);
+    let mut convs = weights.convs().to_vec();
+    let last = convs.last_mut().expect("five convolutions");
+    last.bias.iter_mut().for_each(|b| *b = (f / (1.0 - f)).ln() as f32);
+    FloatWeights::new(convs).expect("finite weights")
+}
+
 /// Soft Dice loss over a whole batch: `1 - (2 sum(p t) + 1) / (sum(p) + sum(t) + 1)`, with
 /// `p = sigmoid(logit)` (seed 004 section III-B).
 pub fn dice_loss(logits: Tensor<4>, masks: Tensor<4>) -> Tensor<1> {
@@ -228,7 +251,11 @@ pub fn train(data: &Dataset, config: &TrainConfig, progress: &mut dyn Progress) 
     let started = Instant::now();
     let device = Device::flex().autodiff();
     device.seed(config.seed);
-    let mut model = InhandNet::from_weights(&initial_weights(config.seed), &device);
+    let mut start = initial_weights(config.seed);
+    if config.output_bias_prior {
+        start = with_output_prior(start, object_fraction(&data.train));
+    }
+    let mut model = InhandNet::from_weights(&start, &device);
     let mut optimizer = AdamConfig::new()
         .with_grad_clipping(Some(GradientClippingConfig::Norm(1.0)))
         .init();

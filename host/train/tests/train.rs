@@ -197,10 +197,10 @@ fn bad_datasets_are_refused_with_the_file_named() {
 
     let grey = tiny_dataset(2, 1);
     image::GrayImage::from_pixel(W as u32, H as u32, image::Luma([128]))
-        .save(grey.path().join("test/100_mask.png"))
+        .save(grey.path().join("test/000_mask.png"))
         .unwrap();
     let err = Dataset::load(grey.path()).unwrap_err().to_string();
-    assert!(err.contains("100_mask.png") && err.contains("128"), "{err}");
+    assert!(err.contains("test/000_mask.png") && err.contains("128"), "{err}");
 
     let small = tiny_dataset(2, 1);
     image::GrayImage::new(44, 36)
