@@ -112,7 +112,7 @@ module accelerator #(
     wire [AW-1:0] conv_raddr, conv_waddr, pool_raddr, pool_waddr, up_raddr, up_waddr;
     wire [8*LANES-1:0] conv_wdata, pool_wdata, up_wdata;
 
-    conv_unit #(.W(W), .H(H), .AW(AW), .LANES(LANES), .WW(WW), .HW(HW)) u_conv (
+    conv_unit #(.W(W), .AW(AW), .LANES(LANES), .WW(WW), .HW(HW)) u_conv (
         .clk(clk),
         .rst(rst),
         .start(conv_start),
@@ -125,7 +125,6 @@ module accelerator #(
         .start_w(start_w),
         .bus(conv_bus),
         .weights(weights),
-        .busy(),
         .last(conv_last),
         .src(conv_src),
         .rd_planes(conv_rd),
@@ -145,7 +144,6 @@ module accelerator #(
         .start_h(start_h),
         .start_w(start_w),
         .bus(pool_bus),
-        .busy(),
         .last(pool_last),
         .src(pool_src),
         .rd_planes(pool_rd),
@@ -165,7 +163,6 @@ module accelerator #(
         .start_h(start_h),
         .start_w(start_w),
         .bus(up_bus),
-        .busy(),
         .last(up_last),
         .src(up_src),
         .rd_planes(up_rd),

@@ -22,7 +22,6 @@
 
 module conv_unit #(
     parameter W = 88,
-    parameter H = 72,
     parameter AW = 13,
     parameter LANES = 12,
     parameter WW = 7,
@@ -42,7 +41,6 @@ module conv_unit #(
     // The source bank's read data (latched at the last edge) and the active weight record.
     input  wire [8*LANES-1:0]  bus,
     input  wire [8*112-1:0]    weights,
-    output reg                 busy,
     output wire                last,
     output reg  [2:0]          src,
     output wire [LANES-1:0]    rd_planes,
@@ -52,6 +50,7 @@ module conv_unit #(
     output wire [AW-1:0]       wr_addr,
     output wire [8*LANES-1:0]  wr_data
 );
+    reg busy;
     localparam TAPS = 9;
     localparam [5:0] LAT = 6'd24;
     // Register levels after the window register up to the output register.

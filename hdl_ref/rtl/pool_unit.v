@@ -23,7 +23,6 @@ module pool_unit #(
     input  wire [HW-1:0]       start_h,
     input  wire [WW-1:0]       start_w,
     input  wire [8*PLANES-1:0] bus,
-    output reg                 busy,
     output wire                last,
     output reg  [2:0]          src,
     output wire [PLANES-1:0]   rd_planes,
@@ -33,6 +32,7 @@ module pool_unit #(
     output wire [AW-1:0]       wr_addr,
     output wire [8*PLANES-1:0] wr_data
 );
+    reg busy;
     reg [HW-1:0] h, y;
     reg [WW-1:0] w, x;
     reg [AW-1:0] rd_next, wr_count;

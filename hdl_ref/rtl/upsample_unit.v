@@ -20,7 +20,6 @@ module upsample_unit #(
     input  wire [HW-1:0]       start_h,
     input  wire [WW-1:0]       start_w,
     input  wire [8*PLANES-1:0] bus,
-    output reg                 busy,
     output wire                last,
     output reg  [2:0]          src,
     output wire [PLANES-1:0]   rd_planes,
@@ -30,6 +29,7 @@ module upsample_unit #(
     output wire [AW-1:0]       wr_addr,
     output wire [8*PLANES-1:0] wr_data
 );
+    reg busy;
     // Input size; output coordinates of the pixel written this cycle.
     reg [HW-1:0] h;
     reg [WW-1:0] w;
