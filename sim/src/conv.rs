@@ -312,8 +312,13 @@ impl ConvUnit {
         let at = |o: usize| t.wrapping_sub(o) % RING;
         let wt = input.weights;
         out.dsp_valid = self.ring[at(self.off.multiply)].valid;
-        self.ring[at(self.off.bias)].acc += wt.bias_term;
-        self.ring[at(self.off.round)].acc += wt.round;
+        // The stages also operate on the slots that hold no value (stale sums of earlier
+        // items and passes), so these adds wrap: only a valid item's sum is bounded by the
+        // record check (SPEC section 3), and for it wrapping and exact addition agree.
+        let bias = &mut self.ring[at(self.off.bias)].acc;
+        *bias = bias.wrapping_add(wt.bias_term);
+        let round = &mut self.ring[at(self.off.round)].acc;
+        *round = round.wrapping_add(wt.round);
         self.ring[at(self.off.shift)].acc >>= wt.out_shift;
         let sat = &mut self.ring[at(self.off.saturate)].acc;
         *sat = (*sat).clamp(self.clamp.0, self.clamp.1);
