@@ -128,8 +128,8 @@ module tb_accelerator #(
     endfunction
     function integer out_pixels(input integer l);
         case (l)
-            2, 6: out_pixels = N / 4;
-            3, 4, 5: out_pixels = N / 16;
+            2, 5: out_pixels = N / 4;
+            3, 4: out_pixels = N / 16;
             default: out_pixels = N;
         endcase
     endfunction
