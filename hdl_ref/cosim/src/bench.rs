@@ -132,11 +132,19 @@ fn read_cycles(path: &Path, layers: usize) -> Result<(Vec<LayerTiming>, u64)> {
             .split_whitespace()
             .map(str::parse)
             .collect::<std::result::Result<_, _>>()
-            .map_err(|_| bad(path, format!("line {}: {line:?} is not four numbers", i + 1)))?;
+            .map_err(|_| {
+                bad(
+                    path,
+                    format!("line {}: {line:?} is not four numbers", i + 1),
+                )
+            })?;
         if f.len() != 4 || f[0] != i as u64 {
             return Err(bad(
                 path,
-                format!("line {}: {line:?} is not '{i} <cycles> <stall> <passes>'", i + 1),
+                format!(
+                    "line {}: {line:?} is not '{i} <cycles> <stall> <passes>'",
+                    i + 1
+                ),
             ));
         }
         timing.push(LayerTiming {
@@ -207,22 +215,28 @@ pub fn run_bench(
         .lines()
         .filter(|l| l.starts_with("PASS") || l.starts_with("FAIL"))
         .next_back()
-        .ok_or_else(|| bad(&model.exe, format!("no PASS/FAIL line in its output:\n{text}")))?
+        .ok_or_else(|| {
+            bad(
+                &model.exe,
+                format!("no PASS/FAIL line in its output:\n{text}"),
+            )
+        })?
         .to_string();
-    let layers = input.expected_outputs.len();
-    let mut outputs = Vec::with_capacity(layers);
-    let (timing, cycles) = if verdict.starts_with("PASS") || out.join("cycles.txt").exists() {
-        read_cycles(&out.join("cycles.txt"), layers)?
-    } else {
+    // A check inside the design ends the run at once (no output files, only its FAIL line),
+    // a time-out before the last layer (no file for the layers not reached).
+    let layer_files: Vec<PathBuf> = (0..input.expected_outputs.len())
+        .map(|i| out.join(format!("layer{i}.hex")))
+        .collect();
+    let cycles_file = out.join("cycles.txt");
+    if !cycles_file.exists() || !layer_files.iter().all(|f| f.exists()) {
         return Err(CosimError::Verdict { line: verdict });
-    };
-    for (i, e) in input.expected_outputs.iter().enumerate() {
-        let path = out.join(format!("layer{i}.hex"));
-        if !path.exists() {
-            return Err(CosimError::Verdict { line: verdict });
-        }
-        outputs.push(read_hex(&path, e.len())?);
     }
+    let (timing, cycles) = read_cycles(&cycles_file, layer_files.len())?;
+    let outputs = layer_files
+        .iter()
+        .zip(input.expected_outputs)
+        .map(|(f, e)| read_hex(f, e.len()))
+        .collect::<Result<Vec<_>>>()?;
     let last = input.expected_outputs.last().map_or(0, Vec::len);
     let result = read_hex(&out.join("result.hex"), last)?;
     Ok(BenchRun {

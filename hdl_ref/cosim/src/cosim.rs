@@ -60,8 +60,14 @@ pub fn link_rate(config: &HwConfig) -> Result<LinkRate> {
     if (c.bram.camera_banks, c.bram.working_planes) != (bram.camera_banks, bram.working_planes) {
         return Err(unsupported(
             "bram",
-            format!("{} camera banks, {} working planes", c.bram.camera_banks, c.bram.working_planes),
-            format!("{} camera banks, {} working planes", bram.camera_banks, bram.working_planes),
+            format!(
+                "{} camera banks, {} working planes",
+                c.bram.camera_banks, c.bram.working_planes
+            ),
+            format!(
+                "{} camera banks, {} working planes",
+                bram.camera_banks, bram.working_planes
+            ),
         ));
     }
     if hw.timing.header_slots > 255 {
@@ -204,7 +210,12 @@ pub fn cosimulate(
     }
     let logits = expected_outputs.last().map(Vec::as_slice).unwrap_or(&[]);
     if rtl.result != logits {
-        let i = rtl.result.iter().zip(logits).position(|(a, b)| a != b).unwrap_or(0);
+        let i = rtl
+            .result
+            .iter()
+            .zip(logits)
+            .position(|(a, b)| a != b)
+            .unwrap_or(0);
         return Err(CosimError::BenchOutput {
             path: dir.join("out/result.hex"),
             detail: format!(

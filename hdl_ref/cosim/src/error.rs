@@ -51,7 +51,9 @@ pub enum CosimError {
     #[error(transparent)]
     Sim(#[from] sim::SimError),
     /// Two models disagree on a layer's output.
-    #[error("layer {layer} ({name}): {a} and {b} differ at plane {c}, pixel ({y}, {x}): {va} vs {vb}")]
+    #[error(
+        "layer {layer} ({name}): {a} and {b} differ at plane {c}, pixel ({y}, {x}): {va} vs {vb}"
+    )]
     Output {
         layer: usize,
         name: &'static str,

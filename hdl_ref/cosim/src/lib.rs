@@ -53,7 +53,11 @@ fn content_hash(files: &[PathBuf], extra: &[&str]) -> Result<String> {
     let mut h = Sha256::new();
     for f in files {
         let bytes = std::fs::read(f).map_err(|e| CosimError::io(f, e))?;
-        h.update(f.file_name().map(|n| n.as_encoded_bytes()).unwrap_or_default());
+        h.update(
+            f.file_name()
+                .map(|n| n.as_encoded_bytes())
+                .unwrap_or_default(),
+        );
         h.update((bytes.len() as u64).to_le_bytes());
         h.update(&bytes);
     }
@@ -62,6 +66,24 @@ fn content_hash(files: &[PathBuf], extra: &[&str]) -> Result<String> {
         h.update(e.as_bytes());
     }
     Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+}
+
+/// Remove the entries of `work` named `<prefix><anything>` other than `keep`: builds and
+/// synthesis results of earlier sources.
+fn prune(work: &std::path::Path, prefix: &str, keep: &std::path::Path) -> Result<()> {
+    let entries = std::fs::read_dir(work).map_err(|e| CosimError::io(work, e))?;
+    for entry in entries {
+        let path = entry.map_err(|e| CosimError::io(work, e))?.path();
+        let stale = path != keep
+            && path.is_dir()
+            && path
+                .file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with(prefix));
+        if stale {
+            std::fs::remove_dir_all(&path).map_err(|e| CosimError::io(&path, e))?;
+        }
+    }
+    Ok(())
 }
 
 /// Run a command, returning its combined output, or a [`CosimError::Command`] with the last

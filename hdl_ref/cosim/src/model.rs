@@ -3,7 +3,8 @@
 //!
 //! A build lives in `<work>/verilator-<variant>-<hash>/`, where the hash covers the sources,
 //! the flags and the Verilator version, and is reused while they do not change. A file lock
-//! per variant keeps parallel test processes from building the same model twice.
+//! per variant keeps parallel test processes from building the same model twice; a new build
+//! removes the variant's builds of earlier sources.
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -112,6 +113,7 @@ impl Model {
         }
         std::fs::write(&stamp, format!("{:.1} s\n", build_time.as_secs_f64()))
             .map_err(|e| CosimError::io(&stamp, e))?;
+        crate::prune(work, &format!("verilator-{}-", variant.name()), &dir)?;
         Ok(Model {
             variant,
             exe,

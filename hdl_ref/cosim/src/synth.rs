@@ -146,7 +146,12 @@ impl SynthReport {
             device.name
         );
         let rows = [
-            ("DSP48E1", self.dsp48e1(), device.dsp48e1, PAPER_DSP.to_string()),
+            (
+                "DSP48E1",
+                self.dsp48e1(),
+                device.dsp48e1,
+                PAPER_DSP.to_string(),
+            ),
             (
                 "RAMB36 (RAMB36E1 + RAMB18E1 / 2)",
                 self.ramb36_equivalent(),
@@ -219,7 +224,11 @@ pub fn synthesize(work: &Path, yosys_version: &str) -> Result<SynthReport> {
     let seconds = dir.join("seconds.txt");
     let cached = || -> Option<SynthReport> {
         let cells = parse_stat(&std::fs::read_to_string(&stat).ok()?)?;
-        let seconds = std::fs::read_to_string(&seconds).ok()?.trim().parse().ok()?;
+        let seconds = std::fs::read_to_string(&seconds)
+            .ok()?
+            .trim()
+            .parse()
+            .ok()?;
         Some(SynthReport {
             cells,
             seconds,
@@ -257,6 +266,7 @@ pub fn synthesize(work: &Path, yosys_version: &str) -> Result<SynthReport> {
     })?;
     std::fs::write(&seconds, format!("{secs:.1}\n")).map_err(|e| CosimError::io(&seconds, e))?;
     std::fs::rename(&stat_tmp, &stat).map_err(|e| CosimError::io(&stat, e))?;
+    crate::prune(work, "yosys-", &dir)?;
     Ok(SynthReport {
         cells,
         seconds: secs,
@@ -321,6 +331,9 @@ mod tests {
             seconds: 0.0,
             cached: false,
         };
-        assert!(matches!(r.check(&XC7A75T), Err(CosimError::Resources { .. })));
+        assert!(matches!(
+            r.check(&XC7A75T),
+            Err(CosimError::Resources { .. })
+        ));
     }
 }

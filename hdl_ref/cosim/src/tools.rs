@@ -125,7 +125,7 @@ fn found() -> Result<Tools> {
             for tool in ["g++", "make"] {
                 if first_line(tool, "--version").is_none() {
                     return Err(CosimError::ToolVersion {
-                        tool: if tool == "g++" { "g++" } else { "make" },
+                        tool,
                         found: None,
                         expected: "any version",
                         hint: hint(tool),
@@ -138,7 +138,10 @@ fn found() -> Result<Tools> {
             })
         }
         (v, y) => {
-            if !v.as_deref().is_some_and(|v| v.starts_with(VERILATOR_VERSION)) {
+            if !v
+                .as_deref()
+                .is_some_and(|v| v.starts_with(VERILATOR_VERSION))
+            {
                 Err(CosimError::ToolVersion {
                     tool: "verilator",
                     found: v,

@@ -48,7 +48,10 @@ fn model(variant: Variant) -> &'static Model {
         let m = Model::build(&work(), variant, &tools().verilator)
             .unwrap_or_else(|e| panic!("building the {variant:?} test bench: {e}"));
         if let Some(t) = m.build_time {
-            eprintln!("built the {variant:?} test bench in {:.1} s", t.as_secs_f64());
+            eprintln!(
+                "built the {variant:?} test bench in {:.1} s",
+                t.as_secs_f64()
+            );
         }
         m
     })
@@ -176,11 +179,25 @@ fn corrupted_rtl_fails_the_comparison() {
     let stream = package.stream();
     run(Variant::Faulty, "fault-none", &config, stream, &image, None)
         .unwrap_or_else(|e| panic!("faulty build without a fault: {e}"));
-    match run(Variant::Faulty, "fault-round", &config, stream, &image, Some(Fault::Round)) {
+    match run(
+        Variant::Faulty,
+        "fault-round",
+        &config,
+        stream,
+        &image,
+        Some(Fault::Round),
+    ) {
         Err(CosimError::Output { a: "rtl", .. }) => {}
         other => panic!("dropping the rounding constant was not caught: {other:?}"),
     }
-    match run(Variant::Faulty, "fault-drain", &config, stream, &image, Some(Fault::Drain)) {
+    match run(
+        Variant::Faulty,
+        "fault-drain",
+        &config,
+        stream,
+        &image,
+        Some(Fault::Drain),
+    ) {
         Err(CosimError::Timing {
             what: "cycles",
             layer: 0,
@@ -198,13 +215,20 @@ fn other_geometries_are_refused() {
     let mut config = HwConfig::default();
     config.image.width = 96;
     match hdl_cosim::cosim::link_rate(&config) {
-        Err(CosimError::Unsupported { field: "image", value, .. }) => assert_eq!(value, "96x72"),
+        Err(CosimError::Unsupported {
+            field: "image",
+            value,
+            ..
+        }) => assert_eq!(value, "96x72"),
         other => panic!("{other:?}"),
     }
     let mut config = HwConfig::default();
     config.pipeline.shift = 6;
     assert!(matches!(
         hdl_cosim::cosim::link_rate(&config),
-        Err(CosimError::Unsupported { field: "pipeline", .. })
+        Err(CosimError::Unsupported {
+            field: "pipeline",
+            ..
+        })
     ));
 }
