@@ -213,8 +213,7 @@ pub fn run_bench(
     let wall = t0.elapsed();
     let verdict = text
         .lines()
-        .filter(|l| l.starts_with("PASS") || l.starts_with("FAIL"))
-        .next_back()
+        .rfind(|l| l.starts_with("PASS") || l.starts_with("FAIL"))
         .ok_or_else(|| {
             bad(
                 &model.exe,
