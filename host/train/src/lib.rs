@@ -17,7 +17,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use burn::grad_clipping::GradientClippingConfig;
-use burn::optim::{AdamConfig, GradientsParams};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use burn::tensor::activation::sigmoid;
 use rand_core::{Rng as _, SeedableRng};
@@ -34,6 +34,7 @@ pub use data::{Batch, Dataset, Example, Flip};
 pub use error::{Result, TrainError};
 pub use metrics::{Quality, evaluate};
 pub use model::InhandNet;
+
 
 /// Training settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -245,20 +246,57 @@ fn samples(examples: &[Example]) -> Vec<&Sample> {
     examples.iter().map(|e| &e.sample).collect()
 }
 
+/// The training state: the network on burn's autodiff CPU device and Adam's moments.
+pub struct Trainer {
+    device: Device,
+    model: InhandNet,
+    optimizer: ModuleOptimizer,
+}
+
+impl Trainer {
+    /// Start from `weights`; `seed` seeds the device's random generator.
+    pub fn new(weights: &FloatWeights, seed: u64) -> Self {
+        let device = Device::flex().autodiff();
+        device.seed(seed);
+        Self {
+            model: InhandNet::from_weights(weights, &device),
+            optimizer: AdamConfig::new()
+                .with_grad_clipping(Some(GradientClippingConfig::Norm(1.0)))
+                .init(),
+            device,
+        }
+    }
+
+    /// One optimisation step on `batch`; returns its Dice loss. A non-finite loss is returned
+    /// without touching the weights.
+    pub fn step(&mut self, batch: &Batch, learning_rate: f64) -> f32 {
+        let (x, y) = tensors(batch, &self.device);
+        let loss = dice_loss(self.model.forward(x), y);
+        let value = loss.clone().into_scalar::<f32>();
+        if value.is_finite() {
+            let grads = GradientsParams::from_grads(loss.backward(), &self.model);
+            self.model = self
+                .optimizer
+                .step(learning_rate, self.model.clone(), grads);
+        }
+        value
+    }
+
+    /// The current weights (refused when a parameter is not finite).
+    pub fn weights(&self) -> quant::Result<FloatWeights> {
+        self.model.to_weights()
+    }
+}
+
 /// Train from [`initial_weights`] of `config.seed` on `data`.
 pub fn train(data: &Dataset, config: &TrainConfig, progress: &mut dyn Progress) -> Result<Trained> {
     config.check()?;
     let started = Instant::now();
-    let device = Device::flex().autodiff();
-    device.seed(config.seed);
     let mut start = initial_weights(config.seed);
     if config.output_bias_prior {
         start = with_output_prior(start, object_fraction(&data.train));
     }
-    let mut model = InhandNet::from_weights(&start, &device);
-    let mut optimizer = AdamConfig::new()
-        .with_grad_clipping(Some(GradientClippingConfig::Norm(1.0)))
-        .init();
+    let mut trainer = Trainer::new(&start, config.seed);
     let mut rng = Pcg64Mcg::seed_from_u64(config.seed ^ 0x5348_5546_464C_4531);
 
     let n = data.train.len();
@@ -295,9 +333,8 @@ pub fn train(data: &Dataset, config: &TrainConfig, progress: &mut dyn Progress) 
                     (i, flip)
                 })
                 .collect();
-            let (x, y) = tensors(&data::batch(&data.train, &picks), &device);
-            let loss = dice_loss(model.forward(x), y);
-            let value = loss.clone().into_scalar::<f32>();
+            let batch = data::batch(&data.train, &picks);
+            let value = trainer.step(&batch, config.learning_rate_at(step, total));
             if !value.is_finite() {
                 return Err(TrainError::Diverged {
                     epoch,
@@ -305,8 +342,6 @@ pub fn train(data: &Dataset, config: &TrainConfig, progress: &mut dyn Progress) 
                     loss: value,
                 });
             }
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
-            model = optimizer.step(config.learning_rate_at(step, total), model, grads);
             step += 1;
             steps += 1;
             sum += value as f64;
@@ -314,7 +349,7 @@ pub fn train(data: &Dataset, config: &TrainConfig, progress: &mut dyn Progress) 
         }
         let mean_loss = sum / steps.max(1) as f64;
         loss_per_epoch.push(mean_loss);
-        let weights = model.to_weights()?;
+        let weights = trainer.weights()?;
         let summary = EpochSummary {
             epoch,
             steps,
@@ -328,7 +363,7 @@ pub fn train(data: &Dataset, config: &TrainConfig, progress: &mut dyn Progress) 
         }
     }
 
-    let weights = model.to_weights()?;
+    let weights = trainer.weights()?;
     let metrics = Metrics {
         format: "inhand-train-metrics/1".into(),
         data: data.dir.display().to_string(),
