@@ -35,7 +35,7 @@ use crate::config::{HwConfig, Validated};
 use crate::control::{PcIn, ProgramControl, Start};
 use crate::conv::{ConvIn, ConvOut, ConvUnit};
 use crate::error::{Result, SimError};
-use crate::link::{LinkIn, McuLink};
+use crate::link::{LinkFeed, LinkIn, McuLink};
 use crate::observe::{Event, Observer, Probe};
 use crate::pool::{MapIn, MapOut, MapStart, PoolUnit, UpsampleUnit};
 use crate::program::StepKind;
@@ -139,11 +139,38 @@ impl Accelerator {
         if camera >= banks {
             return Err(SimError::Camera { camera, banks });
         }
-        self.reset(stream, image, camera);
-        Ok(self.simulate(obs))
+        self.reset(image, camera);
+        let mut bytes = stream.to_bytes();
+        self.simulate(obs, bytes.as_mut_slice())
     }
 
-    fn reset(&mut self, stream: &RecordStream, image: &Tensor3<u8>, camera: usize) {
+    /// Simulate one inference of `image` in camera bank `camera` with the link's bytes coming
+    /// from `feed` (the microcontroller firmware model: its flash, its wire, its integrity
+    /// check). A record the feed aborts on stops the inference with
+    /// [`SimError::LinkAborted`]; a rejected record is sent again and costs its link time again.
+    pub fn run_fed<O: Observer, F: LinkFeed + ?Sized>(
+        &mut self,
+        feed: &mut F,
+        image: &Tensor3<u8>,
+        camera: usize,
+        obs: &mut O,
+    ) -> Result<Simulation> {
+        let expected = self.image_shape();
+        if image.shape() != expected {
+            return Err(SimError::ImageShape {
+                got: image.shape(),
+                expected,
+            });
+        }
+        let banks = self.hw.config.bram.camera_banks;
+        if camera >= banks {
+            return Err(SimError::Camera { camera, banks });
+        }
+        self.reset(image, camera);
+        self.simulate(obs, feed)
+    }
+
+    fn reset(&mut self, image: &Tensor3<u8>, camera: usize) {
         for p in 0..image.shape().c {
             self.banks[camera].load_plane(p, image.plane(p));
         }
@@ -153,7 +180,7 @@ impl Accelerator {
         self.pool = PoolUnit::new(width);
         self.up = UpsampleUnit::default();
         self.weights = WeightRegs::default();
-        self.link.load(&stream.to_bytes());
+        self.link.load(self.hw.program.records());
         self.pc.reset(camera);
         self.cycle = 0;
     }
@@ -194,28 +221,40 @@ impl Accelerator {
     }
 
     /// The cycle loop, in the AVX2 build when the CPU has it.
-    fn simulate<O: Observer>(&mut self, obs: &mut O) -> Simulation {
+    fn simulate<O: Observer, F: LinkFeed + ?Sized>(
+        &mut self,
+        obs: &mut O,
+        feed: &mut F,
+    ) -> Result<Simulation> {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2")
             && std::arch::is_x86_feature_detected!("popcnt")
         {
             // SAFETY: the CPU supports AVX2 and POPCNT, checked just above.
-            return unsafe { self.simulate_avx2(obs) };
+            return unsafe { self.simulate_avx2(obs, feed) };
         }
-        self.cycles(obs)
+        self.cycles(obs, feed)
     }
 
     /// The cycle loop compiled for AVX2 and POPCNT: the same code, with 256-bit vectors for
     /// the 108 multiplications and a popcount for the plane counts.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,popcnt")]
-    unsafe fn simulate_avx2<O: Observer>(&mut self, obs: &mut O) -> Simulation {
-        self.cycles(obs)
+    unsafe fn simulate_avx2<O: Observer, F: LinkFeed + ?Sized>(
+        &mut self,
+        obs: &mut O,
+        feed: &mut F,
+    ) -> Result<Simulation> {
+        self.cycles(obs, feed)
     }
 
-    /// Every cycle of one inference, until the program control is done.
+    /// Every cycle of one inference, until the program control is done (or the feed aborts).
     #[inline(always)]
-    fn cycles<O: Observer>(&mut self, obs: &mut O) -> Simulation {
+    fn cycles<O: Observer, F: LinkFeed + ?Sized>(
+        &mut self,
+        obs: &mut O,
+        feed: &mut F,
+    ) -> Result<Simulation> {
         let mut stats = self.new_stats();
         let mut outputs = Vec::with_capacity(stats.layers.len());
         let mut layer_live = false;
@@ -284,16 +323,26 @@ impl Accelerator {
                 conv_writes += plane_count(conv.write.planes) as u64;
             }
             // 5. Link, 6. weight registers.
-            let link = self.link.tick(LinkIn {
-                accept: ctl.swap || !pc_in.shadow_full,
-            });
+            let link = self.link.tick(
+                LinkIn {
+                    accept: ctl.swap || !pc_in.shadow_full,
+                },
+                feed,
+            );
             self.weights.tick(
                 cycle,
                 WeightIn {
                     swap: ctl.swap,
                     byte: link.byte,
+                    clear: link.rejected.is_some(),
                 },
             );
+            if let Some(record) = link.aborted {
+                return Err(SimError::LinkAborted {
+                    record: record as usize,
+                    cycle,
+                });
+            }
             if ctl.stall {
                 self.check_stall(cycle, stats.layers[ctl.step as usize].name);
             }
@@ -404,7 +453,7 @@ impl Accelerator {
             self.cycle += 1;
         }
         stats.cycles = self.cycle;
-        Simulation { stats, outputs }
+        Ok(Simulation { stats, outputs })
     }
 
     /// A stall cycle: the record waited for must be on its way.

@@ -64,6 +64,9 @@ pub enum SimError {
     /// The camera bank index is beyond the configured number of camera banks.
     #[error("camera {camera} does not exist: the configuration has {banks} camera banks")]
     Camera { camera: usize, banks: usize },
+    /// The link feed aborted the inference on a record that failed its check.
+    #[error("inference aborted at cycle {cycle}: record {record} failed its integrity check")]
+    LinkAborted { record: usize, cycle: u64 },
 }
 
 /// Result with [`SimError`].

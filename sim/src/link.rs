@@ -14,7 +14,49 @@
 //! Record time: `L = (header_slots + 112) x byte_cycles`; by default (1 + 112) x 37 = 4,181
 //! cycles (83.6 us at 50 MHz), see [`crate::config::LinkTiming`].
 
+//!
+//! # External feeds (the microcontroller firmware model)
+//! The bytes come from a [`LinkFeed`]: a plain record stream (`[u8]`, every record accepted)
+//! or a firmware model that reads its flash, may corrupt bytes on the wire and checks each
+//! record as it arrives. At the strobe of a record's last byte the receiver asks the feed for
+//! a [`Verdict`]: on [`Verdict::Retransmit`] the last byte is not strobed, the link outputs
+//! `rejected` (the shadow register discards what it holds, so it never becomes full and no
+//! pass can compute with the record) and sends the same record again at once, with the same
+//! slot timing; on [`Verdict::Abort`] it outputs `aborted` and the inference stops.
+
 use quant::network::RECORD_BYTES;
+
+/// The receiver's decision on a record whose bytes have all arrived.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// The record is intact: strobe the last byte, the shadow becomes full.
+    Accept,
+    /// The record is corrupt: discard it and send it again.
+    Retransmit,
+    /// The record is corrupt and may not be sent again: abort the inference.
+    Abort,
+}
+
+/// Where the link's bytes come from.
+pub trait LinkFeed {
+    /// The byte the receiver samples for byte `index` of record `record`.
+    fn byte(&mut self, record: u16, index: u8) -> u8;
+    /// Called in the slot of a record's last byte with all `received` bytes.
+    fn check(&mut self, record: u16, received: &[u8; RECORD_BYTES]) -> Verdict;
+}
+
+/// A whole record stream in memory: every byte arrives as sent, every record is accepted.
+impl LinkFeed for [u8] {
+    #[inline(always)]
+    fn byte(&mut self, record: u16, index: u8) -> u8 {
+        self[record as usize * RECORD_BYTES + index as usize]
+    }
+
+    #[inline(always)]
+    fn check(&mut self, _record: u16, _received: &[u8; RECORD_BYTES]) -> Verdict {
+        Verdict::Accept
+    }
+}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum LinkState {
@@ -40,6 +82,10 @@ pub struct LinkOut {
     pub started: Option<u16>,
     /// The last byte of a record was strobed this cycle.
     pub finished: Option<u16>,
+    /// The record failed its check: the shadow discards it; the link sends it again.
+    pub rejected: Option<u16>,
+    /// The record failed its check for good: the inference stops.
+    pub aborted: Option<u16>,
 }
 
 /// The MCU side and the FPGA-side receiver of the link.
@@ -47,9 +93,11 @@ pub struct LinkOut {
 pub struct McuLink {
     byte_cycles: u32,
     header_slots: u32,
-    stream: Vec<u8>,
+    records: usize,
     next_record: usize,
     state: LinkState,
+    /// The receiver's copy of the record in flight (what the check sees).
+    received: [u8; RECORD_BYTES],
 }
 
 impl McuLink {
@@ -58,21 +106,17 @@ impl McuLink {
         Self {
             byte_cycles,
             header_slots,
-            stream: Vec::new(),
+            records: 0,
             next_record: 0,
             state: LinkState::Idle,
+            received: [0; RECORD_BYTES],
         }
     }
 
-    /// Select the record stream for the next inference and reset the link.
-    pub fn load(&mut self, bytes: &[u8]) {
-        assert_eq!(bytes.len() % RECORD_BYTES, 0, "stream of whole records");
-        assert!(
-            bytes.len() / RECORD_BYTES <= u16::MAX as usize,
-            "too many records"
-        );
-        self.stream.clear();
-        self.stream.extend_from_slice(bytes);
+    /// Prepare the link for an inference of `records` records and reset it.
+    pub fn load(&mut self, records: usize) {
+        assert!(records <= u16::MAX as usize, "too many records");
+        self.records = records;
         self.next_record = 0;
         self.state = LinkState::Idle;
     }
@@ -85,7 +129,7 @@ impl McuLink {
 
     /// Records not yet started.
     pub fn remaining(&self) -> usize {
-        self.stream.len() / RECORD_BYTES - self.next_record
+        self.records - self.next_record
     }
 
     /// Index of the record the link is sending or will send next.
@@ -97,9 +141,9 @@ impl McuLink {
         }
     }
 
-    /// One clock edge.
+    /// One clock edge, the bytes coming from `feed`.
     #[inline(always)]
-    pub fn tick(&mut self, input: LinkIn) -> LinkOut {
+    pub fn tick<F: LinkFeed + ?Sized>(&mut self, input: LinkIn, feed: &mut F) -> LinkOut {
         let mut out = LinkOut::default();
         if self.state == LinkState::Idle {
             if !(input.accept && self.remaining() > 0) {
@@ -116,13 +160,35 @@ impl McuLink {
             *left -= 1;
             if *left == 0 {
                 out.slot_done = true;
-                let record = self.next_record - 1;
+                let record = (self.next_record - 1) as u16;
+                let last = *slot + 1 == self.header_slots + RECORD_BYTES as u32;
                 if *slot >= self.header_slots {
-                    let i = (*slot - self.header_slots) as usize;
-                    out.byte = Some((i as u8, self.stream[record * RECORD_BYTES + i]));
+                    let i = (*slot - self.header_slots) as u8;
+                    let value = feed.byte(record, i);
+                    self.received[i as usize] = value;
+                    let verdict = if last {
+                        feed.check(record, &self.received)
+                    } else {
+                        Verdict::Accept
+                    };
+                    match verdict {
+                        Verdict::Accept => out.byte = Some((i, value)),
+                        Verdict::Retransmit => {
+                            out.rejected = Some(record);
+                            *slot = 0;
+                            *left = self.byte_cycles;
+                            return out;
+                        }
+                        Verdict::Abort => {
+                            out.aborted = Some(record);
+                            self.next_record = self.records;
+                            self.state = LinkState::Idle;
+                            return out;
+                        }
+                    }
                 }
-                if *slot + 1 == self.header_slots + RECORD_BYTES as u32 {
-                    out.finished = Some(record as u16);
+                if last {
+                    out.finished = Some(record);
                     self.state = LinkState::Idle;
                 } else {
                     *slot += 1;
@@ -141,11 +207,12 @@ mod tests {
     #[test]
     fn record_takes_113_slots() {
         let mut link = McuLink::new(37, 1);
-        link.load(&[7u8; 2 * RECORD_BYTES]);
+        let stream = &mut [7u8; 2 * RECORD_BYTES][..];
+        link.load(2);
         let mut bytes = 0;
         let mut cycle = 0u64;
         let finished = loop {
-            let out = link.tick(LinkIn { accept: cycle == 0 });
+            let out = link.tick(LinkIn { accept: cycle == 0 }, stream);
             bytes += out.byte.is_some() as usize;
             if out.finished.is_some() {
                 break cycle;
@@ -156,8 +223,66 @@ mod tests {
         assert_eq!(bytes, RECORD_BYTES);
         // Back-pressure: without accept the link waits.
         for _ in 0..100 {
-            assert!(link.tick(LinkIn { accept: false }).started.is_none());
+            assert!(link.tick(LinkIn { accept: false }, stream).started.is_none());
         }
-        assert_eq!(link.tick(LinkIn { accept: true }).started, Some(1));
+        assert_eq!(link.tick(LinkIn { accept: true }, stream).started, Some(1));
+    }
+
+    /// Rejects the first transfer of record 0, then aborts record 1.
+    struct Picky {
+        checks: Vec<u16>,
+    }
+
+    impl LinkFeed for Picky {
+        fn byte(&mut self, record: u16, index: u8) -> u8 {
+            record as u8 ^ index
+        }
+
+        fn check(&mut self, record: u16, received: &[u8; RECORD_BYTES]) -> Verdict {
+            assert!(received.iter().enumerate().all(|(i, &b)| b == record as u8 ^ i as u8));
+            self.checks.push(record);
+            match (record, self.checks.len()) {
+                (0, 1) => Verdict::Retransmit,
+                (0, _) => Verdict::Accept,
+                _ => Verdict::Abort,
+            }
+        }
+    }
+
+    #[test]
+    fn a_rejected_record_is_sent_again_and_an_abort_stops_the_link() {
+        let mut link = McuLink::new(37, 1);
+        let mut feed = Picky { checks: Vec::new() };
+        link.load(2);
+        let mut strobed = 0;
+        let mut events = Vec::new();
+        for cycle in 0..3 * 4_181u64 {
+            let out = link.tick(LinkIn { accept: true }, &mut feed);
+            strobed += out.byte.is_some() as usize;
+            if let Some(r) = out.rejected {
+                events.push(("rejected", r, cycle));
+                // The 111 bytes strobed so far are discarded by the shadow.
+                assert_eq!(strobed, RECORD_BYTES - 1);
+                strobed = 0;
+            }
+            if let Some(r) = out.finished {
+                events.push(("finished", r, cycle));
+            }
+            if let Some(r) = out.aborted {
+                events.push(("aborted", r, cycle));
+            }
+        }
+        // Each transfer takes the full 113 slots: the retry doubles record 0's time.
+        assert_eq!(
+            events,
+            [
+                ("rejected", 0, 4_180),
+                ("finished", 0, 2 * 4_181 - 1),
+                ("aborted", 1, 3 * 4_181 - 1)
+            ]
+        );
+        assert_eq!(feed.checks, [0, 0, 1]);
+        assert!(!link.busy());
+        assert_eq!(link.remaining(), 0);
     }
 }

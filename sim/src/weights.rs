@@ -57,6 +57,8 @@ pub struct WeightIn {
     pub swap: bool,
     /// The link's byte strobe: byte `index` of the record in the shadow.
     pub byte: Option<(u8, u8)>,
+    /// The link rejected the record being received: the shadow discards its bytes.
+    pub clear: bool,
 }
 
 /// Active and shadow registers.
@@ -99,6 +101,9 @@ impl WeightRegs {
     pub fn tick(&mut self, cycle: u64, input: WeightIn) {
         if input.swap {
             self.swap(cycle);
+        }
+        if input.clear {
+            self.filled = 0;
         }
         if let Some((index, value)) = input.byte {
             if index as usize != self.filled {
@@ -147,6 +152,7 @@ mod tests {
                 WeightIn {
                     swap: false,
                     byte: Some((i as u8, *b)),
+                    clear: false,
                 },
             );
         }
@@ -156,6 +162,7 @@ mod tests {
             WeightIn {
                 swap: true,
                 byte: None,
+                clear: false,
             },
         );
         assert!(!regs.shadow_full());
@@ -174,6 +181,7 @@ mod tests {
             WeightIn {
                 swap: true,
                 byte: None,
+                clear: false,
             },
         );
     }
@@ -186,6 +194,7 @@ mod tests {
             WeightIn {
                 swap: false,
                 byte: Some((5, 1)),
+                clear: false,
             },
         );
     }
