@@ -3,11 +3,18 @@
 //! Every subcommand has `--help`; most have `--json` for scripts. Errors name the file, field
 //! or value that is wrong and no command leaves a half-written output file behind.
 
+mod camera;
 mod commands;
+mod control;
 mod dataset;
 mod defaults;
+mod ethercat;
+mod fpga;
+mod mcu;
+mod plant;
 mod plot;
 mod progress;
+mod scenario;
 
 use std::process::ExitCode;
 
@@ -38,6 +45,10 @@ enum Command {
     /// Inspect packages.
     #[command(subcommand)]
     Package(commands::package::Command),
+    /// Build (`--package PKG... --out FLASH.bin`) or check (`show FILE`) the MCU's flash image.
+    Flash(commands::flash::Args),
+    /// Run the paper's experiments on the modelled hand: catch, handover, pencil.
+    Scenario(commands::scenario::Args),
 }
 
 fn main() -> ExitCode {
@@ -50,6 +61,8 @@ fn main() -> ExitCode {
         Command::Estimate(a) => commands::estimate::run(a),
         Command::Dataset(a) => commands::dataset::run(a),
         Command::Package(c) => commands::package::run(c),
+        Command::Flash(a) => commands::flash::run(a),
+        Command::Scenario(a) => commands::scenario::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

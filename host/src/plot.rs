@@ -83,13 +83,11 @@ pub fn height(layers: usize) -> u32 {
 /// Draw the per-layer timeline of `report` to `path`: SVG if it ends in `.svg`, PNG if it
 /// ends in `.png` (any case); other names are refused before anything is written.
 pub fn timeline(report: &sim::Report, path: &Path) -> Result<()> {
-    let format = Format::of(path)?;
+    Format::of(path)?;
     if report.layers.is_empty() {
         bail!("{}: the report has no layers to plot", path.display());
     }
-    let bytes = render(report, format).with_context(|| format!("{}: plotting", path.display()))?;
-    quant::io::write_atomic(path, |w| w.write_all(&bytes))?;
-    Ok(())
+    save(&Timeline(report), path)
 }
 
 /// Register the embedded font once per process.
@@ -103,17 +101,48 @@ fn font() -> Result<()> {
     }
 }
 
+/// A picture that can be drawn on any plotters backend (the timeline here, the scenario
+/// figures in [`crate::scenario::plot`]).
+pub trait Figure {
+    /// Size in pixels (SVG user units).
+    fn size(&self) -> (u32, u32);
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<()>;
+}
+
+/// Draw `figure` to `path` (SVG or PNG by the extension, refused otherwise before anything
+/// is written), atomically.
+pub fn save<F: Figure>(figure: &F, path: &Path) -> Result<()> {
+    let format = Format::of(path)?;
+    let bytes = render(figure, format).with_context(|| format!("{}: plotting", path.display()))?;
+    quant::io::write_atomic(path, |w| w.write_all(&bytes))?;
+    Ok(())
+}
+
+/// The text style of the plots: the embedded font at `px` in ink colour.
+pub fn text(px: u32) -> TextStyle<'static> {
+    (FAMILY, px).into_font().color(&INK)
+}
+
+struct Timeline<'a>(&'a sim::Report);
+
+impl Figure for Timeline<'_> {
+    fn size(&self) -> (u32, u32) {
+        (WIDTH, height(self.0.layers.len()))
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<()> {
+        draw(root, self.0)
+    }
+}
+
 /// The picture as the bytes of an SVG or PNG file.
-fn render(report: &sim::Report, format: Format) -> Result<Vec<u8>> {
+fn render<F: Figure>(figure: &F, format: Format) -> Result<Vec<u8>> {
     font()?;
-    let size = (WIDTH, height(report.layers.len()));
+    let size = figure.size();
     match format {
         Format::Svg => {
             let mut svg = String::new();
-            draw(
-                SVGBackend::with_string(&mut svg, size).into_drawing_area(),
-                report,
-            )?;
+            figure.draw(SVGBackend::with_string(&mut svg, size).into_drawing_area())?;
             Ok(svg.into_bytes())
         }
         Format::Png => {
@@ -124,7 +153,7 @@ fn render(report: &sim::Report, format: Format) -> Result<Vec<u8>> {
                 inner: BitMapBackend::with_buffer(&mut rgb, size),
                 font: glyphs,
             };
-            draw(crisp.into_drawing_area(), report)?;
+            figure.draw(crisp.into_drawing_area())?;
             let mut png = Vec::new();
             image::codecs::png::PngEncoder::new(&mut png)
                 .write_image(&rgb, size.0, size.1, image::ExtendedColorType::Rgb8)
@@ -550,7 +579,7 @@ mod tests {
     #[test]
     fn svg_bars_use_both_colours_when_there_are_stalls() {
         let report = report();
-        let svg = String::from_utf8(render(&report, Format::Svg).unwrap()).unwrap();
+        let svg = String::from_utf8(render(&Timeline(&report), Format::Svg).unwrap()).unwrap();
         let hex = |c: RGBColor| format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2);
         let count = |c| svg.matches(&format!("fill=\"{}\"", hex(c))).count();
         // One bar part per layer plus the legend swatch.

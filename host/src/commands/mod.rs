@@ -2,9 +2,11 @@
 
 pub mod dataset;
 pub mod estimate;
+pub mod flash;
 pub mod infer;
 pub mod package;
 pub mod quantize;
+pub mod scenario;
 pub mod simulate;
 pub mod validate;
 

@@ -1,0 +1,112 @@
+//! Scenario tests on the built-in red-object example package (the trained weights are not
+//! needed to check the system's mechanics): small trial counts, bounded time.
+
+use super::catch::{self, CatchConfig, CatchOutcome};
+use super::handover::{self, HandoverConfig};
+use super::pencil::{self, PencilConfig};
+use super::*;
+use crate::mcu::flash::FlashObject;
+
+const RED: Rgb = [0.85, 0.1, 0.1];
+
+fn setup() -> Setup {
+    let pkg = crate::defaults::package().unwrap();
+    let flash = FlashImage::build(
+        vec![FlashObject {
+            name: "example".into(),
+            threshold: pkg.manifest.mask_threshold,
+            stream: pkg.stream().clone(),
+        }],
+        crate::mcu::flash::STM32H753_FLASH_BYTES,
+    )
+    .unwrap();
+    let mut s = Setup::new(flash, "example").unwrap();
+    s.paint = Some(RED);
+    s
+}
+
+#[test]
+fn catch_trials_run_end_to_end_and_the_breakdown_adds_up() {
+    let s = setup();
+    let (r, logs) = catch::run(&s, &CatchConfig::default(), 3, 5, &|| ()).unwrap();
+    assert_eq!(r.trials.len(), 3);
+    for (t, log) in r.trials.iter().zip(&logs) {
+        check_trigger_evidence(log, 150).unwrap();
+        // Every inference on the accelerator took the SPEC's 273,188 cycles (clean link).
+        assert!(log.results.iter().all(|x| x.cycles == 273_188 && x.positive.is_some()));
+        assert!(log.trigger.is_some(), "trial {}: {:?}", t.trial, t.outcome);
+        if let (Some(resp), Some(b)) = (t.response_ms, t.breakdown) {
+            assert!((b.total() - resp).abs() < 0.05, "{b:?} vs {resp}");
+            // The EtherCAT legs are within one cycle plus the wire time.
+            assert!(b.ethercat_to_pc > 0.0 && b.ethercat_to_pc <= 1.03);
+            assert!(b.ethercat_to_hand > 0.0 && b.ethercat_to_hand <= 1.03);
+            assert!(resp > 60.0 && resp < 300.0, "{resp}");
+        }
+        assert_ne!(t.outcome, CatchOutcome::ClosedEarly);
+    }
+    assert!(r.summary.caught >= 1);
+    // 118-byte frames: 138 bytes on the wire, 11.04 us.
+    assert_eq!(r.summary.system.frame_bytes, 118);
+    assert!(r.summary.system.over_budget == 0);
+    // Same seed, same result.
+    let (again, _) = catch::run(&s, &CatchConfig::default(), 1, 5, &|| ()).unwrap();
+    assert_eq!(again.trials[0].response_ms, r.trials[0].response_ms);
+}
+
+#[test]
+fn fault_injection_gives_no_wrong_trigger() {
+    let mut s = setup();
+    s.faults = Faults {
+        link_errors: 0.01,
+        frame_drops: 0.05,
+        ethercat_loss: 0.01,
+        ..Default::default()
+    };
+    let (r, logs) = catch::run(&s, &CatchConfig::default(), 6, 11, &|| ()).unwrap();
+    let sys = &r.summary.system;
+    // Every fault class actually happened, was detected and counted.
+    assert!(sys.frames_dropped > 0, "{sys:?}");
+    assert!(sys.link_corrupted > 0 && sys.link_corrupted == sys.link_retransmissions + sys.link_aborts);
+    assert!(sys.ethercat_lost > 0);
+    assert_eq!(
+        sys.ethercat_frames,
+        sys.ethercat_good + sys.ethercat_lost + sys.ethercat_fcs_errors + sys.ethercat_wkc_errors
+    );
+    for (t, log) in r.trials.iter().zip(&logs) {
+        // A trigger only ever used values the FPGA computed from frames that arrived, from
+        // verified records, fresh, through frames that passed every check.
+        check_trigger_evidence(log, 150).unwrap();
+        assert_ne!(t.outcome, CatchOutcome::ClosedEarly, "trial {}", t.trial);
+        // Retransmitted records cost link time: those inferences took longer, never wrong.
+        for x in &log.results {
+            assert!(x.cycles >= 273_188 || x.positive.is_none());
+        }
+    }
+    // Handover and pencil under the same faults.
+    let (h, hl) = handover::run(&s, &HandoverConfig::default(), 1, 3, &|| ()).unwrap();
+    check_trigger_evidence(&hl[0], 150).unwrap();
+    assert!(h.trials[0].outcome != handover::HandoverOutcome::ClosedOnAir);
+    let (_, pl) = pencil::run(&s, &PencilConfig::default(), 1, 3, &|| ()).unwrap();
+    check_trigger_evidence(&pl[0], 150).unwrap();
+}
+
+#[test]
+fn an_unknown_object_is_refused_and_never_acted_on() {
+    let s = setup();
+    assert!(matches!(
+        Setup::new(s.flash.clone(), "drill"),
+        Err(ScenarioError::UnknownObject { .. })
+    ));
+    // The PC asks for class 7, which the flash does not have: the hand reports the error,
+    // runs no inference with unverified weights, and the controller never triggers.
+    let mut bad = s.clone();
+    bad.class = 7;
+    let config = CatchConfig::default();
+    let mut rng = crate::dataset::rng::Rng::new(1);
+    let mut world = catch::CatchWorld::new(config.geometry, &mut rng, bad.paint);
+    let log = bad.run(&mut world, config.trigger(), 1, 20_000.0, 300_000.0).unwrap();
+    assert!(log.trigger.is_none());
+    assert!(log.results.iter().all(|r| r.positive.is_none()));
+    assert!(log.control.hand_errors > 0);
+    assert_eq!(log.loader.refused_selects, 1);
+}
