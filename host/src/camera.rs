@@ -66,7 +66,13 @@ impl CameraConfig {
 
     /// Refuse rates, times and probabilities out of range.
     pub fn validate(&self) -> Result<(), CameraError> {
-        let bad = |field, value, reason| Err(CameraError::Invalid { field, value, reason });
+        let bad = |field, value, reason| {
+            Err(CameraError::Invalid {
+                field,
+                value,
+                reason,
+            })
+        };
         if !(self.rate_hz > 0.0 && self.rate_hz.is_finite()) {
             return bad("rate_hz", self.rate_hz, "must be positive");
         }
@@ -250,14 +256,20 @@ mod tests {
             for e in rig.tick(k as f64 * 96_153.846_2 + 1.0) {
                 if let CameraEvent::Expose { faults, .. } = e {
                     dropped += faults.iter().filter(|f| **f == ImageFault::Dropped).count();
-                    torn += faults.iter().filter(|f| matches!(f, ImageFault::Torn(_))).count();
+                    torn += faults
+                        .iter()
+                        .filter(|f| matches!(f, ImageFault::Torn(_)))
+                        .count();
                 }
             }
         }
         let s = rig.stats();
         assert_eq!((s.dropped as usize, s.torn as usize), (dropped, torn));
         // 2,000 images at 5 %: 100 expected each.
-        assert!((60..150).contains(&dropped) && (60..150).contains(&torn), "{dropped} {torn}");
+        assert!(
+            (60..150).contains(&dropped) && (60..150).contains(&torn),
+            "{dropped} {torn}"
+        );
         let slow = CameraConfig {
             exposure_us: 90_000.0,
             ..Default::default()

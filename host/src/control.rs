@@ -185,9 +185,16 @@ impl Controller {
             Mode::FirstCycle => {
                 let sum: u32 = fresh.iter().map(|e| e.positive as u32).sum();
                 if let Some(seq) = fresh.iter().map(|e| e.seq).max()
-                    && self.trace.last().is_none_or(|p| p.sum != sum || p.seq != seq)
+                    && self
+                        .trace
+                        .last()
+                        .is_none_or(|p| p.sum != sum || p.seq != seq)
                 {
-                    self.trace.push(TracePoint { t_us: now_us, sum, seq });
+                    self.trace.push(TracePoint {
+                        t_us: now_us,
+                        sum,
+                        seq,
+                    });
                 }
                 (sum >= self.config.threshold && !fresh.is_empty()).then(|| (sum, fresh))
             }
@@ -314,7 +321,10 @@ mod tests {
         assert_eq!((t.at_us, t.sum, t.evidence.len()), (5.0, 800, 5));
         let s = c.stats();
         // Stale: all five values of the first input, the three zero ones of the second.
-        assert_eq!((s.missing, s.hand_errors, s.stale_values, s.flagged_values), (1, 2, 8, 1));
+        assert_eq!(
+            (s.missing, s.hand_errors, s.stale_values, s.flagged_values),
+            (1, 2, 8, 1)
+        );
     }
 
     #[test]

@@ -85,7 +85,12 @@ impl Fpga {
     /// Advance to `now_us`: take the images read out in this tick, start the next image when
     /// idle (its whole inference is simulated at its start, its result released when its
     /// cycles have elapsed), and return a result that completed.
-    pub fn tick(&mut self, now_us: f64, arrivals: Vec<Job>, loader: &mut Loader) -> Option<FingerResult> {
+    pub fn tick(
+        &mut self,
+        now_us: f64,
+        arrivals: Vec<Job>,
+        loader: &mut Loader,
+    ) -> Option<FingerResult> {
         self.queue.extend(arrivals);
         let mut out = None;
         if let Some(r) = &self.running

@@ -417,7 +417,11 @@ mod tests {
         }
         // 40 mm/s braking at 400 mm/s^2 after 1 ms: 0.04 + 2 mm more.
         assert!(last.stopped);
-        assert!((last.position_mm - 42.04).abs() < 0.01, "{}", last.position_mm);
+        assert!(
+            (last.position_mm - 42.04).abs() < 0.01,
+            "{}",
+            last.position_mm
+        );
         let mut p = Person::new(PersonConfig::default(), 0.0);
         assert!(!p.tick(1e6, false).gave_up);
         assert_eq!(p.tick(1e6, false).distance_mm, 250.0);

@@ -223,7 +223,11 @@ mod tests {
         assert_eq!(bytes, RECORD_BYTES);
         // Back-pressure: without accept the link waits.
         for _ in 0..100 {
-            assert!(link.tick(LinkIn { accept: false }, stream).started.is_none());
+            assert!(
+                link.tick(LinkIn { accept: false }, stream)
+                    .started
+                    .is_none()
+            );
         }
         assert_eq!(link.tick(LinkIn { accept: true }, stream).started, Some(1));
     }
@@ -239,7 +243,12 @@ mod tests {
         }
 
         fn check(&mut self, record: u16, received: &[u8; RECORD_BYTES]) -> Verdict {
-            assert!(received.iter().enumerate().all(|(i, &b)| b == record as u8 ^ i as u8));
+            assert!(
+                received
+                    .iter()
+                    .enumerate()
+                    .all(|(i, &b)| b == record as u8 ^ i as u8)
+            );
             self.checks.push(record);
             match (record, self.checks.len()) {
                 (0, 1) => Verdict::Retransmit,

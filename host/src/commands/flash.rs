@@ -62,7 +62,12 @@ struct Inferred {
     masks_equal: bool,
 }
 
-fn infer(file: &std::path::Path, object: Option<String>, image: Option<PathBuf>, json: bool) -> Result<()> {
+fn infer(
+    file: &std::path::Path,
+    object: Option<String>,
+    image: Option<PathBuf>,
+    json: bool,
+) -> Result<()> {
     let bytes = std::fs::read(file).with_context(|| format!("reading {}", file.display()))?;
     let img = FlashImage::from_bytes(&bytes)
         .with_context(|| format!("{}: not a valid flash image", file.display()))?;
@@ -189,7 +194,12 @@ pub fn run(a: Args) -> Result<()> {
                 std::fs::read(&file).with_context(|| format!("reading {}", file.display()))?;
             let img = FlashImage::from_bytes(&bytes)
                 .with_context(|| format!("{}: not a valid flash image", file.display()))?;
-            return print(&file.display().to_string(), &img, STM32H753_FLASH_BYTES, json);
+            return print(
+                &file.display().to_string(),
+                &img,
+                STM32H753_FLASH_BYTES,
+                json,
+            );
         }
         Some(Sub::Infer {
             file,

@@ -2,8 +2,8 @@
 
 pub mod dataset;
 pub mod estimate;
-pub mod flash;
 pub mod evaluate;
+pub mod flash;
 pub mod infer;
 pub mod package;
 pub mod quantize;

@@ -103,7 +103,9 @@ fn parse_rgb(s: &str) -> Result<[f32; 3], String> {
         .collect::<Result<_, _>>()?;
     match v[..] {
         [r, g, b] if v.iter().all(|c| (0.0..=1.0).contains(c)) => Ok([r, g, b]),
-        _ => Err(format!("`{s}`: expected three numbers in 0..1, like 0.85,0.1,0.1")),
+        _ => Err(format!(
+            "`{s}`: expected three numbers in 0..1, like 0.85,0.1,0.1"
+        )),
     }
 }
 
@@ -203,9 +205,15 @@ pub fn run(a: Args) -> Result<()> {
         bail!("--trials must be at least 1");
     }
     if let Some(p) = &a.plot {
-        let ext = p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        let ext = p
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
         if !matches!(ext.as_deref(), Some("svg" | "png")) {
-            bail!("{}: cannot plot to this file: the name must end in .svg or .png", p.display());
+            bail!(
+                "{}: cannot plot to this file: the name must end in .svg or .png",
+                p.display()
+            );
         }
     }
     let bar = ProgressBar::new(trials as u64);
@@ -248,7 +256,15 @@ pub fn run(a: Args) -> Result<()> {
             if let Some(p) = &a.plot {
                 crate::plot::save(&CatchFigure(&r), p)?;
             }
-            output(&a, ctx("catch"), setup.faults, &r, &bus_load, mcu_ms, || print_catch(&r))?;
+            output(
+                &a,
+                ctx("catch"),
+                setup.faults,
+                &r,
+                &bus_load,
+                mcu_ms,
+                || print_catch(&r),
+            )?;
         }
         Which::Handover => {
             let mut c = HandoverConfig::default();
@@ -263,7 +279,15 @@ pub fn run(a: Args) -> Result<()> {
             if let Some(p) = &a.plot {
                 crate::plot::save(&handover_figure(&r), p)?;
             }
-            output(&a, ctx("handover"), setup.faults, &r, &bus_load, mcu_ms, || print_handover(&r))?;
+            output(
+                &a,
+                ctx("handover"),
+                setup.faults,
+                &r,
+                &bus_load,
+                mcu_ms,
+                || print_handover(&r),
+            )?;
         }
         Which::Pencil => {
             let mut c = PencilConfig::default();
@@ -278,7 +302,15 @@ pub fn run(a: Args) -> Result<()> {
             if let Some(p) = &a.plot {
                 crate::plot::save(&pencil_figure(&r), p)?;
             }
-            output(&a, ctx("pencil"), setup.faults, &r, &bus_load, mcu_ms, || print_pencil(&r))?;
+            output(
+                &a,
+                ctx("pencil"),
+                setup.faults,
+                &r,
+                &bus_load,
+                mcu_ms,
+                || print_pencil(&r),
+            )?;
         }
     }
     Ok(())
@@ -305,7 +337,10 @@ fn output<R: Serialize>(
             mcu_estimate: sim::mcu::ESTIMATE_LABEL,
         });
     }
-    println!("{experiment}: weights {weights}, object class `{object}`, seed {}", a.seed);
+    println!(
+        "{experiment}: weights {weights}, object class `{object}`, seed {}",
+        a.seed
+    );
     text();
     println!("EtherCAT bus load at 1 kHz, 100 Mbit/s (5 cameras, 88x72, 10.4 Hz):");
     println!(
@@ -335,8 +370,20 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 fn print_catch(r: &CatchReport) {
     println!(
         "{:>5} {:<13} {:>9} {:>7} {:>7} {:>7} {:>7}  {:>6} {:>6} {:>6} {:>6} {:>5} {:>6} {:>6}",
-        "trial", "outcome", "resp ms", "fall mm", "phase", "offset", "finger",
-        "wait", "exp+ro", "proc", "ec-up", "ctrl", "ec-dn", "motion"
+        "trial",
+        "outcome",
+        "resp ms",
+        "fall mm",
+        "phase",
+        "offset",
+        "finger",
+        "wait",
+        "exp+ro",
+        "proc",
+        "ec-up",
+        "ctrl",
+        "ec-dn",
+        "motion"
     );
     for t in &r.trials {
         let b = t.breakdown;
@@ -392,7 +439,11 @@ fn print_catch(r: &CatchReport) {
         println!("failures: {reason} x{n}");
     }
     for t in r.trials.iter().filter(|t| !t.caught) {
-        println!("  trial {}: {}", t.trial, t.failure.as_deref().unwrap_or("-"));
+        println!(
+            "  trial {}: {}",
+            t.trial,
+            t.failure.as_deref().unwrap_or("-")
+        );
     }
     for l in s.system.lines() {
         println!("{l}");
@@ -425,7 +476,11 @@ fn print_handover(r: &HandoverReport) {
         r.config.periods
     );
     for t in r.trials.iter().filter(|t| !t.success) {
-        println!("  trial {}: {}", t.trial, t.failure.as_deref().unwrap_or("-"));
+        println!(
+            "  trial {}: {}",
+            t.trial,
+            t.failure.as_deref().unwrap_or("-")
+        );
     }
     for l in r.system.lines() {
         println!("{l}");
@@ -446,7 +501,10 @@ fn print_pencil(r: &PencilReport) {
             opt(t.halt_ms, 1),
             t.stop_mm
         );
-        println!("  thumb + index positive pixels per camera period (time ms: count; threshold {}):", t.threshold);
+        println!(
+            "  thumb + index positive pixels per camera period (time ms: count; threshold {}):",
+            t.threshold
+        );
         let line: Vec<String> = t
             .trace
             .iter()

@@ -205,7 +205,8 @@ pub fn decode(frame: &[u8]) -> Result<Vec<Datagram>, FrameError> {
         let command = Command::from_code(frame[at])
             .ok_or_else(|| bad(format!("unknown command {}", frame[at])))?;
         let idx = frame[at + 1];
-        let address = u32::from_le_bytes([frame[at + 2], frame[at + 3], frame[at + 4], frame[at + 5]]);
+        let address =
+            u32::from_le_bytes([frame[at + 2], frame[at + 3], frame[at + 4], frame[at + 5]]);
         let len_flags = u16::from_le_bytes([frame[at + 6], frame[at + 7]]);
         let len = (len_flags & 0x7ff) as usize;
         let more = len_flags & (1 << 15) != 0;

@@ -12,7 +12,9 @@
 
 use serde::Serialize;
 
-use super::frame::{self, DATAGRAM_HEADER, ECAT_HEADER, ETH_HEADER, FCS_BYTES, MIN_FRAME, MTU, WKC_BYTES};
+use super::frame::{
+    self, DATAGRAM_HEADER, ECAT_HEADER, ETH_HEADER, FCS_BYTES, MIN_FRAME, MTU, WKC_BYTES,
+};
 use super::pdo::{INPUT_BYTES, OUTPUT_BYTES};
 
 /// One row of the comparison.
@@ -46,20 +48,29 @@ pub struct LoadParams {
 
 /// Wire bytes of one cycle carrying the process data plus `extra` payload bytes.
 fn cycle_wire(extra: u64) -> (u64, u64) {
-    let pd = (DATAGRAM_HEADER + INPUT_BYTES + WKC_BYTES) + (DATAGRAM_HEADER + OUTPUT_BYTES + WKC_BYTES);
+    let pd =
+        (DATAGRAM_HEADER + INPUT_BYTES + WKC_BYTES) + (DATAGRAM_HEADER + OUTPUT_BYTES + WKC_BYTES);
     let room = (MTU - ECAT_HEADER - pd - DATAGRAM_HEADER - WKC_BYTES) as u64;
     let frame_len = |payload: usize| (ETH_HEADER + payload).max(MIN_FRAME) + FCS_BYTES;
     let mut wire = 0u64;
     let mut frames = 1u64;
     // First frame: process data plus as much payload as fits.
     let first = extra.min(room);
-    let first_payload = ECAT_HEADER + pd + if first > 0 { DATAGRAM_HEADER + first as usize + WKC_BYTES } else { 0 };
+    let first_payload = ECAT_HEADER
+        + pd
+        + if first > 0 {
+            DATAGRAM_HEADER + first as usize + WKC_BYTES
+        } else {
+            0
+        };
     wire += frame::wire_bytes(frame_len(first_payload)) as u64;
     let mut left = extra - first;
     let per = (MTU - ECAT_HEADER - DATAGRAM_HEADER - WKC_BYTES) as u64;
     while left > 0 {
         let n = left.min(per);
-        wire += frame::wire_bytes(frame_len(ECAT_HEADER + DATAGRAM_HEADER + n as usize + WKC_BYTES)) as u64;
+        wire += frame::wire_bytes(frame_len(
+            ECAT_HEADER + DATAGRAM_HEADER + n as usize + WKC_BYTES,
+        )) as u64;
         left -= n;
         frames += 1;
     }
@@ -93,7 +104,12 @@ pub fn compare(p: &LoadParams) -> Vec<LoadRow> {
         ("raw RGB888 images", pixels * 3),
     ] {
         rows.push(row(&format!("{name}, sustained"), bytes, p.period_us, p));
-        rows.push(row(&format!("{name}, latency-matched"), bytes, p.processing_us, p));
+        rows.push(row(
+            &format!("{name}, latency-matched"),
+            bytes,
+            p.processing_us,
+            p,
+        ));
     }
     rows
 }
@@ -120,7 +136,10 @@ mod tests {
         // The process-data frame is 118 bytes, 138 on the wire: 11.04 us of each 1 ms.
         assert_eq!(rows[0].wire_bytes_per_cycle, 138);
         assert!((rows[0].load_percent - 1.104).abs() < 1e-9);
-        let raw = rows.iter().find(|r| r.mode == "raw RGB888 images, sustained").unwrap();
+        let raw = rows
+            .iter()
+            .find(|r| r.mode == "raw RGB888 images, sustained")
+            .unwrap();
         assert_eq!(raw.bytes_per_period, 95_040);
         assert_eq!(raw.bytes_per_cycle, 989);
         let fast = rows
@@ -131,7 +150,10 @@ mod tests {
         assert_eq!(fast.bytes_per_cycle, 3_479);
         assert_eq!(fast.frames_per_cycle, 3);
         assert!(fast.load_percent > 20.0 * rows[0].load_percent);
-        let bits = rows.iter().find(|r| r.mode == "masks, 1 bit/pixel, sustained").unwrap();
+        let bits = rows
+            .iter()
+            .find(|r| r.mode == "masks, 1 bit/pixel, sustained")
+            .unwrap();
         assert_eq!(bits.bytes_per_period, 3_960);
     }
 }

@@ -332,8 +332,14 @@ impl Bus {
             round_trip_us,
         };
         // A fault hits the way to the hand or the way back, with equal odds.
-        let lost = self.rng.chance(c.loss_rate as f32).then(|| self.rng.chance(0.5));
-        let corrupt = self.rng.chance(c.corrupt_rate as f32).then(|| self.rng.chance(0.5));
+        let lost = self
+            .rng
+            .chance(c.loss_rate as f32)
+            .then(|| self.rng.chance(0.5));
+        let corrupt = self
+            .rng
+            .chance(c.corrupt_rate as f32)
+            .then(|| self.rng.chance(0.5));
         let skip = self.rng.chance(c.skip_rate as f32);
         if lost.is_some() {
             self.stats.lost += 1;

@@ -5,7 +5,9 @@
 //! object-class selection to the loader, and hands the PC's grasp commands to the motors.
 //! Between camera frames the values are held; every EtherCAT cycle reports their age.
 
-use crate::ethercat::pdo::{FINGERS, FingerData, GraspCommand, Inputs, Outputs, errors, finger, status};
+use crate::ethercat::pdo::{
+    FINGERS, FingerData, GraspCommand, Inputs, Outputs, errors, finger, status,
+};
 use crate::fpga::FingerResult;
 
 use super::Loader;
@@ -84,7 +86,9 @@ impl Firmware {
         }
         let slot = &mut self.fingers[r.finger];
         slot.capture_us = r.capture_us;
-        let latency = (r.done_us - r.capture_us).round().clamp(0.0, u16::MAX as f64) as u16;
+        let latency = (r.done_us - r.capture_us)
+            .round()
+            .clamp(0.0, u16::MAX as f64) as u16;
         slot.data = match r.positive {
             Some(count) => FingerData {
                 positive: count.min(u16::MAX as u32) as u16,
@@ -193,8 +197,12 @@ mod tests {
     use crate::mcu::{FlashImage, LoaderConfig};
 
     fn firmware() -> Firmware {
-        let flash = FlashImage::build(vec![object("ruler", 1), object("drill", 2)], 1 << 21).unwrap();
-        Firmware::new(FirmwareConfig::default(), Loader::new(flash, LoaderConfig::default(), 1))
+        let flash =
+            FlashImage::build(vec![object("ruler", 1), object("drill", 2)], 1 << 21).unwrap();
+        Firmware::new(
+            FirmwareConfig::default(),
+            Loader::new(flash, LoaderConfig::default(), 1),
+        )
     }
 
     #[test]

@@ -475,7 +475,10 @@ pub(crate) mod tests {
         }
         let mut b = good.clone();
         b[0] = b'X';
-        assert!(matches!(FlashImage::from_bytes(&b), Err(FlashError::Magic { .. })));
+        assert!(matches!(
+            FlashImage::from_bytes(&b),
+            Err(FlashError::Magic { .. })
+        ));
         let mut b = good.clone();
         b[8] = 9;
         assert_eq!(
@@ -484,7 +487,10 @@ pub(crate) mod tests {
         );
         let mut b = good.clone();
         b[25] ^= 1; // a name byte
-        assert!(matches!(FlashImage::from_bytes(&b), Err(FlashError::TableCrc { .. })));
+        assert!(matches!(
+            FlashImage::from_bytes(&b),
+            Err(FlashError::TableCrc { .. })
+        ));
         let mut b = good.clone();
         let last = b.len() - 7; // a byte of the drill's stream
         b[last] ^= 0x40;
@@ -494,6 +500,9 @@ pub(crate) mod tests {
         }
         let mut b = good.clone();
         b.push(0);
-        assert!(matches!(FlashImage::from_bytes(&b), Err(FlashError::Length { .. })));
+        assert!(matches!(
+            FlashImage::from_bytes(&b),
+            Err(FlashError::Length { .. })
+        ));
     }
 }

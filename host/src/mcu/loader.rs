@@ -169,10 +169,7 @@ impl LinkFeed for Loader {
                 && self.rng.chance(self.config.record_error_rate as f32)
             {
                 self.stats.corrupted += 1;
-                self.fault = Some((
-                    self.rng.below(RECORD_BYTES) as u8,
-                    self.rng.below(8) as u8,
-                ));
+                self.fault = Some((self.rng.below(RECORD_BYTES) as u8, self.rng.below(8) as u8));
             }
         }
         let sel = self
@@ -220,7 +217,10 @@ mod tests {
 
     fn image() -> quant::Tensor3<u8> {
         let shape = quant::Shape::new(3, 72, 88);
-        quant::Tensor3::from_vec(shape, (0..shape.len()).map(|i| (i * 37 % 251) as u8).collect())
+        quant::Tensor3::from_vec(
+            shape,
+            (0..shape.len()).map(|i| (i * 37 % 251) as u8).collect(),
+        )
     }
 
     #[test]

@@ -34,7 +34,12 @@ pub fn layer_times(model: &McuModel, width: usize, height: usize) -> Vec<(String
 }
 
 /// Run the reference on a `[3, 72, 88]` image.
-pub fn infer(model: &McuModel, stream: &RecordStream, threshold: i8, image: &Tensor3<u8>) -> Reference {
+pub fn infer(
+    model: &McuModel,
+    stream: &RecordStream,
+    threshold: i8,
+    image: &Tensor3<u8>,
+) -> Reference {
     let out = quant::golden::infer(stream, image);
     let mask = out.mask(threshold);
     let s = image.shape();
@@ -59,8 +64,10 @@ mod tests {
     fn reference_matches_the_fpga_mask_and_the_paper_time() {
         let stream = object("pencil", 3).stream;
         let shape = quant::Shape::new(3, 72, 88);
-        let image =
-            Tensor3::from_vec(shape, (0..shape.len()).map(|i| (i * 13 % 256) as u8).collect());
+        let image = Tensor3::from_vec(
+            shape,
+            (0..shape.len()).map(|i| (i * 13 % 256) as u8).collect(),
+        );
         let r = infer(&McuModel::default(), &stream, 0, &image);
         let sim = Accelerator::new(&HwConfig::default())
             .unwrap()

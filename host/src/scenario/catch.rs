@@ -208,8 +208,7 @@ impl World for CatchWorld {
                 });
                 if moving {
                     let blur_mm = Ruler::speed_at(mid_us) * exposure_us / 1e6;
-                    scene.camera.object_motion =
-                        [0.0, (blur_mm * pose.scale() as f64) as f32];
+                    scene.camera.object_motion = [0.0, (blur_mm * pose.scale() as f64) as f32];
                 }
             }
             Some(scenes::picture(&scene))
@@ -469,7 +468,9 @@ pub fn trial(
             "unsuitable finger position: the ruler fell {:.1} mm off the pads' middle",
             world.offset_mm()
         )),
-        CatchOutcome::ClosedEarly => Some("fingers closed before the ruler was between them".into()),
+        CatchOutcome::ClosedEarly => {
+            Some("fingers closed before the ruler was between them".into())
+        }
         CatchOutcome::FellThrough => Some(format!(
             "the ruler fell through ({:.0} mm) before the fingers closed",
             fallen

@@ -48,7 +48,13 @@ impl Default for HandoverConfig {
             person: PersonConfig::default(),
             reach_mm: 180.0,
             contact_mm: [30.0, 30.0, 40.0],
-            camera_offsets_mm: [[-45.0, 25.0], [-20.0, -10.0], [0.0, -15.0], [20.0, -10.0], [38.0, 0.0]],
+            camera_offsets_mm: [
+                [-45.0, 25.0],
+                [-20.0, -10.0],
+                [0.0, -15.0],
+                [20.0, -10.0],
+                [38.0, 0.0],
+            ],
             threshold: 8_000,
             periods: 3,
             min_fingers: 3,
@@ -120,9 +126,8 @@ impl HandoverWorld {
                     *st = style.clone();
                 }
             }
-            s.occluders.retain(|o| {
-                !matches!(o, crate::dataset::objects::Occluder::Cup { .. })
-            });
+            s.occluders
+                .retain(|o| !matches!(o, crate::dataset::objects::Occluder::Cup { .. }));
             s.camera.object_motion = [0.0, 0.0];
             s.camera.camera_motion = [0.0, 0.0];
             if let Some(c) = paint {
@@ -268,10 +273,11 @@ pub fn trial(
     let mut world = HandoverWorld::new(*config, &mut rng, setup.paint);
     let max_us = world.person.arrival_us() + config.person.patience_us + 200_000.0;
     let log = setup.run(&mut world, config.trigger(), trial_seed, phase_us, max_us)?;
-    let (outcome, end_us, distance) = world
-        .outcome()
-        .cloned()
-        .unwrap_or((HandoverOutcome::NotDetected, log.end_us, world.distance_mm));
+    let (outcome, end_us, distance) = world.outcome().cloned().unwrap_or((
+        HandoverOutcome::NotDetected,
+        log.end_us,
+        world.distance_mm,
+    ));
     let trigger_ms = log.trigger.as_ref().map(|t| t.decided_us / 1e3);
     let trigger_distance_mm = log.trigger.as_ref().map(|t| {
         let mut p = world.person;

@@ -100,15 +100,17 @@ pub struct Setup {
 impl Setup {
     /// A setup selecting `object` from `flash`.
     pub fn new(flash: FlashImage, object: &str) -> Result<Self, ScenarioError> {
-        let id = flash.id_of(object).ok_or_else(|| ScenarioError::UnknownObject {
-            name: object.into(),
-            available: flash
-                .objects()
-                .iter()
-                .map(|o| o.name.as_str())
-                .collect::<Vec<_>>()
-                .join(", "),
-        })?;
+        let id = flash
+            .id_of(object)
+            .ok_or_else(|| ScenarioError::UnknownObject {
+                name: object.into(),
+                available: flash
+                    .objects()
+                    .iter()
+                    .map(|o| o.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
         Ok(Self {
             flash,
             class: id as u8,
@@ -289,7 +291,10 @@ impl SystemSummary {
             ),
             format!(
                 "MCU link: {} record transfers, {} corrupted, {} retransmitted, {} inferences aborted",
-                self.link_transfers, self.link_corrupted, self.link_retransmissions, self.link_aborts
+                self.link_transfers,
+                self.link_corrupted,
+                self.link_retransmissions,
+                self.link_aborts
             ),
             format!(
                 "EtherCAT: {} frames of {} B ({:.2} us on the wire), {} good, {} lost, {} FCS errors, {} WKC errors, {} other, {} counter gaps",
@@ -324,7 +329,10 @@ pub fn check_trigger_evidence(log: &RunLog, max_age_ms: u8) -> Result<(), String
     };
     for e in &t.trigger.evidence {
         if e.age_ms > max_age_ms {
-            return Err(format!("finger {} seq {}: age {} ms", e.finger, e.seq, e.age_ms));
+            return Err(format!(
+                "finger {} seq {}: age {} ms",
+                e.finger, e.seq, e.age_ms
+            ));
         }
         let r = log
             .results
@@ -344,7 +352,10 @@ pub fn check_trigger_evidence(log: &RunLog, max_age_ms: u8) -> Result<(), String
             ));
         }
         if log.drops.contains(&(e.finger, e.seq as u32)) {
-            return Err(format!("finger {} seq {}: a dropped frame", e.finger, e.seq));
+            return Err(format!(
+                "finger {} seq {}: a dropped frame",
+                e.finger, e.seq
+            ));
         }
     }
     Ok(())

@@ -240,7 +240,11 @@ impl World for PencilWorld {
 
     fn obstacles(&self) -> [Option<f64>; 3] {
         match self.in_pinch() {
-            Ok(_) => [Some(self.config.contact_mm), Some(self.config.contact_mm), None],
+            Ok(_) => [
+                Some(self.config.contact_mm),
+                Some(self.config.contact_mm),
+                None,
+            ],
             Err(_) => [None; 3],
         }
     }

@@ -53,7 +53,9 @@ impl Figure for CatchFigure<'_> {
             .trials
             .iter()
             .map(|t| {
-                let closing = t.response_ms.unwrap_or(crate::plant::response_ms(t.fallen_mm));
+                let closing = t
+                    .response_ms
+                    .unwrap_or(crate::plant::response_ms(t.fallen_mm));
                 (t.trial, closing, t.caught)
             })
             .collect();
@@ -150,7 +152,11 @@ impl Figure for CatchFigure<'_> {
     }
 }
 
-fn draw_breakdown<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, b: &Breakdown, y_max: f64) -> Result<()> {
+fn draw_breakdown<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    b: &Breakdown,
+    y_max: f64,
+) -> Result<()> {
     let parts = [
         ("wait for frame", b.wait_for_frame),
         ("exposure + readout", b.exposure_and_readout),
@@ -174,7 +180,10 @@ fn draw_breakdown<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, b: &Breakdo
         .label_style(text(14))
         .draw()
         .map_err(fail)?;
+    // Labels at the middle of their block, pushed up so that they never overlap.
+    let gap = y_max / 22.0;
     let mut y = 0.0;
+    let mut label_y = f64::NEG_INFINITY;
     for (i, (name, ms)) in parts.iter().enumerate() {
         let c = PALETTE[i % PALETTE.len()];
         chart
@@ -183,10 +192,17 @@ fn draw_breakdown<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, b: &Breakdo
                 c.filled(),
             )))
             .map_err(fail)?;
+        label_y = (y + ms / 2.0).max(label_y + gap);
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(0.35, y + ms / 2.0), (0.4, label_y)],
+                c.stroke_width(1),
+            )))
+            .map_err(fail)?;
         chart
             .draw_series(std::iter::once(Text::new(
                 format!("{name}: {ms:.1}"),
-                (0.4, y + ms / 2.0),
+                (0.42, label_y),
                 text(13),
             )))
             .map_err(fail)?;
@@ -251,7 +267,10 @@ impl Figure for TraceFigure {
             let c = PALETTE[i % PALETTE.len()];
             let pts: Vec<(f64, f64)> = points.iter().map(|&(t, v)| (t, v as f64)).collect();
             chart
-                .draw_series(std::iter::once(PathElement::new(pts.clone(), c.stroke_width(2))))
+                .draw_series(std::iter::once(PathElement::new(
+                    pts.clone(),
+                    c.stroke_width(2),
+                )))
                 .map_err(fail)?
                 .label(format!("{label}{}", if *ok { "" } else { " (failed)" }))
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], c.stroke_width(2)));

@@ -22,9 +22,9 @@ pub fn scale(distance_mm: f64) -> f64 {
 
 fn pose_mut(i: &mut Instance) -> &mut Pose {
     match i {
-        Instance::Ruler { pose, .. } | Instance::Drill { pose, .. } | Instance::Pencil { pose, .. } => {
-            pose
-        }
+        Instance::Ruler { pose, .. }
+        | Instance::Drill { pose, .. }
+        | Instance::Pencil { pose, .. } => pose,
     }
 }
 
@@ -60,9 +60,9 @@ pub fn mirror(scene: &mut Scene) {
     }
     for o in &mut scene.occluders {
         match o {
-            Occluder::Hand { pose, .. } | Occluder::Cup { pose, .. } | Occluder::Finger { pose, .. } => {
-                flip(pose)
-            }
+            Occluder::Hand { pose, .. }
+            | Occluder::Cup { pose, .. }
+            | Occluder::Finger { pose, .. } => flip(pose),
             Occluder::FingerRim { centre, .. } => centre[0] = WIDTH as f32 - centre[0],
         }
     }

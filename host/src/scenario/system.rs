@@ -242,7 +242,10 @@ pub fn run(
                     GraspCommand::Open => (Some(false), Some(false)),
                     GraspCommand::Hold => (None, None),
                 };
-                for (c, close) in motor_commands.iter_mut().zip([close_tim, close_tim, close_mrl]) {
+                for (c, close) in motor_commands
+                    .iter_mut()
+                    .zip([close_tim, close_tim, close_mrl])
+                {
                     *c = close.map(|close| (close, at));
                 }
                 if let Some(t) = &mut log.trigger
@@ -277,7 +280,15 @@ pub fn run(
         let outs: Vec<MotorOut> = motors
             .iter_mut()
             .zip(obstacles.into_iter().zip(motor_commands))
-            .map(|(m, (obstacle_mm, command))| m.tick(now, MotorIn { command, obstacle_mm }))
+            .map(|(m, (obstacle_mm, command))| {
+                m.tick(
+                    now,
+                    MotorIn {
+                        command,
+                        obstacle_mm,
+                    },
+                )
+            })
             .collect();
         hand.thumb = outs[0];
         hand.index = outs[1];

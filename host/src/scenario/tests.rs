@@ -33,7 +33,11 @@ fn catch_trials_run_end_to_end_and_the_breakdown_adds_up() {
     for (t, log) in r.trials.iter().zip(&logs) {
         check_trigger_evidence(log, 150).unwrap();
         // Every inference on the accelerator took the SPEC's 273,188 cycles (clean link).
-        assert!(log.results.iter().all(|x| x.cycles == 273_188 && x.positive.is_some()));
+        assert!(
+            log.results
+                .iter()
+                .all(|x| x.cycles == 273_188 && x.positive.is_some())
+        );
         assert!(log.trigger.is_some(), "trial {}: {:?}", t.trial, t.outcome);
         if let (Some(resp), Some(b)) = (t.response_ms, t.breakdown) {
             assert!((b.total() - resp).abs() < 0.05, "{b:?} vs {resp}");
@@ -66,7 +70,9 @@ fn fault_injection_gives_no_wrong_trigger() {
     let sys = &r.summary.system;
     // Every fault class actually happened, was detected and counted.
     assert!(sys.frames_dropped > 0, "{sys:?}");
-    assert!(sys.link_corrupted > 0 && sys.link_corrupted == sys.link_retransmissions + sys.link_aborts);
+    assert!(
+        sys.link_corrupted > 0 && sys.link_corrupted == sys.link_retransmissions + sys.link_aborts
+    );
     assert!(sys.ethercat_lost > 0);
     assert_eq!(
         sys.ethercat_frames,
@@ -104,7 +110,9 @@ fn an_unknown_object_is_refused_and_never_acted_on() {
     let config = CatchConfig::default();
     let mut rng = crate::dataset::rng::Rng::new(1);
     let mut world = catch::CatchWorld::new(config.geometry, &mut rng, bad.paint);
-    let log = bad.run(&mut world, config.trigger(), 1, 20_000.0, 300_000.0).unwrap();
+    let log = bad
+        .run(&mut world, config.trigger(), 1, 20_000.0, 300_000.0)
+        .unwrap();
     assert!(log.trigger.is_none());
     assert!(log.results.iter().all(|r| r.positive.is_none()));
     assert!(log.control.hand_errors > 0);
