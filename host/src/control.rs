@@ -9,7 +9,12 @@
 //! - pencil: the count passing the threshold halts the arm's sweep and starts a thumb-index
 //!   pinch with the other fingers open (the same rule, with an arm halt).
 //!
-//! Thresholds, the fingers counted, persistence and the freshness limit are configuration.
+//! Thresholds, the fingers counted, persistence and the freshness limit are configuration. A
+//! controller may also calibrate before the experiment starts ([`Baseline`]): it records the
+//! largest sum it sees while the object is known to be out of view (the false positives of the
+//! lab background in this class's weights) and then requires `baseline + margin` (at least
+//! `threshold`), the paper's "experimentally determined detection threshold" measured per
+//! trial.
 //! The controllers never act on missing data (a cycle whose frame was lost or failed a
 //! check), on the hand's error state (no verified weights, the wrong object class, an unknown
 //! class request), or on a finger's value that is flagged (dropped frame, aborted inference),
@@ -30,6 +35,14 @@ pub enum Mode {
     ConsecutivePeriods(u32),
 }
 
+/// Calibration before the experiment: until `until_us` the controller only records the
+/// largest sum; afterwards the threshold is `max(threshold, largest + margin)`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Baseline {
+    pub until_us: f64,
+    pub margin: u32,
+}
+
 /// Controller configuration.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TriggerConfig {
@@ -48,6 +61,7 @@ pub struct TriggerConfig {
     pub command: GraspCommand,
     /// Halt the arm when triggered.
     pub halt_arm: bool,
+    pub baseline: Option<Baseline>,
 }
 
 /// One finger value a trigger used.
@@ -65,6 +79,8 @@ pub struct Trigger {
     /// When the PC decoded the data that triggered, us.
     pub at_us: f64,
     pub sum: u32,
+    /// The threshold in force.
+    pub threshold: u32,
     pub evidence: Vec<Evidence>,
 }
 
@@ -113,6 +129,8 @@ pub struct Controller {
     latest: [Option<Evidence>; FINGERS],
     trace: Vec<TracePoint>,
     streak_evidence: Vec<Evidence>,
+    /// Largest sum seen during the calibration.
+    baseline_max: u32,
 }
 
 impl Controller {
@@ -126,6 +144,7 @@ impl Controller {
             latest: [None; FINGERS],
             trace: Vec::new(),
             streak_evidence: Vec::new(),
+            baseline_max: 0,
         }
     }
 
@@ -139,6 +158,20 @@ impl Controller {
 
     pub fn trace(&self) -> &[TracePoint] {
         &self.trace
+    }
+
+    /// The threshold in force at `now_us`.
+    pub fn threshold_at(&self, now_us: f64) -> u32 {
+        match self.config.baseline {
+            Some(b) if now_us >= b.until_us => {
+                self.config.threshold.max(self.baseline_max + b.margin)
+            }
+            _ => self.config.threshold,
+        }
+    }
+
+    fn calibrating(&self, now_us: f64) -> bool {
+        self.config.baseline.is_some_and(|b| now_us < b.until_us)
     }
 
     /// One PC cycle at `now_us` with the decoded inputs (`None`: missing).
@@ -196,7 +229,12 @@ impl Controller {
                         seq,
                     });
                 }
-                (sum >= self.config.threshold && !fresh.is_empty()).then(|| (sum, fresh))
+                if self.calibrating(now_us) {
+                    self.baseline_max = self.baseline_max.max(sum);
+                    None
+                } else {
+                    (sum >= self.threshold_at(now_us) && !fresh.is_empty()).then_some((sum, fresh))
+                }
             }
             Mode::ConsecutivePeriods(n) => self.periods(now_us, inputs, n),
         };
@@ -205,6 +243,7 @@ impl Controller {
                 self.trigger = Some(Trigger {
                     at_us: now_us,
                     sum,
+                    threshold: self.threshold_at(now_us),
                     evidence,
                 });
                 Decision {
@@ -253,7 +292,11 @@ impl Controller {
             sum,
             seq: oldest,
         });
-        if sum >= self.config.threshold {
+        if self.calibrating(now_us) {
+            self.baseline_max = self.baseline_max.max(sum);
+            return None;
+        }
+        if sum >= self.threshold_at(now_us) {
             self.streak += 1;
             self.streak_evidence.extend(&usable);
         } else {
@@ -279,6 +322,7 @@ mod tests {
             class: 0,
             command: GraspCommand::Catch,
             halt_arm: false,
+            baseline: None,
         }
     }
 
@@ -346,5 +390,34 @@ mod tests {
         let tr = c.trigger().unwrap();
         assert_eq!(tr.evidence.len(), 15);
         assert_eq!(c.trace().len(), 6);
+    }
+
+    #[test]
+    fn a_calibrated_baseline_raises_the_threshold_after_the_calibration() {
+        let mut c = Controller::new(TriggerConfig {
+            baseline: Some(Baseline {
+                until_us: 100.0,
+                margin: 300,
+            }),
+            ..config(Mode::FirstCycle)
+        });
+        // 600 during the calibration: no trigger, it becomes the baseline.
+        assert_eq!(
+            c.cycle(50.0, Some(&inputs([600, 0, 0, 0, 0], 0, 20)))
+                .command,
+            None
+        );
+        assert_eq!(c.threshold_at(50.0), 500);
+        assert_eq!(c.threshold_at(150.0), 900);
+        assert_eq!(
+            c.cycle(150.0, Some(&inputs([800, 0, 0, 0, 0], 1, 20)))
+                .command,
+            None
+        );
+        assert_eq!(
+            c.cycle(160.0, Some(&inputs([950, 0, 0, 0, 0], 2, 20)))
+                .command,
+            Some(GraspCommand::Catch)
+        );
     }
 }

@@ -73,6 +73,12 @@ pub struct Args {
     /// Trigger threshold in positive pixels (default: the experiment's).
     #[arg(long)]
     pub threshold: Option<u32>,
+    /// Catch: margin over the largest sum seen while calibrating on the held ruler.
+    #[arg(long)]
+    pub margin: Option<u32>,
+    /// Fingers whose positive pixels are summed, e.g. thumb,index (default: the experiment's).
+    #[arg(long, value_delimiter = ',', value_parser = parse_finger)]
+    pub fingers: Vec<usize>,
     /// Consecutive camera periods for the handover and pencil triggers.
     #[arg(long)]
     pub periods: Option<u32>,
@@ -94,6 +100,21 @@ pub struct Args {
     /// Share of EtherCAT frames corrupted.
     #[arg(long, default_value_t = 0.0)]
     pub ethercat_corrupt: f64,
+}
+
+fn parse_finger(s: &str) -> Result<usize, String> {
+    crate::ethercat::pdo::FINGER_NAMES
+        .iter()
+        .position(|n| *n == s.trim())
+        .ok_or_else(|| format!("`{s}`: fingers are thumb, index, middle, ring, little"))
+}
+
+/// The `--fingers` selection, or `default`.
+fn fingers(list: &[usize], default: [bool; FINGERS]) -> [bool; FINGERS] {
+    if list.is_empty() {
+        return default;
+    }
+    std::array::from_fn(|f| list.contains(&f))
 }
 
 fn parse_rgb(s: &str) -> Result<[f32; 3], String> {
@@ -251,6 +272,10 @@ pub fn run(a: Args) -> Result<()> {
             if let Some(t) = a.threshold {
                 c.threshold = t;
             }
+            if let Some(m) = a.margin {
+                c.margin = m;
+            }
+            c.fingers = fingers(&a.fingers, c.fingers);
             let (r, _) = crate::scenario::catch::run(&setup, &c, trials, a.seed, &tick)?;
             bar.finish_and_clear();
             if let Some(p) = &a.plot {

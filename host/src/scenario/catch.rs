@@ -90,11 +90,13 @@ pub struct CatchWorld {
     /// Top of the view above the axis (mm), at the thumb camera's distance.
     view_top_mm: f64,
     scenes: [Scene; FINGERS],
+    /// When the ruler is let go, us after the start of the run.
+    release_us: f64,
     outcome: Option<(CatchOutcome, f64)>,
 }
 
 impl CatchWorld {
-    pub fn new(g: CatchGeometry, rng: &mut Rng, paint: Option<Rgb>) -> Self {
+    pub fn new(g: CatchGeometry, rng: &mut Rng, paint: Option<Rgb>, release_us: f64) -> Self {
         let params = Params {
             object_absent: 0.0,
             ..Default::default()
@@ -124,6 +126,7 @@ impl CatchWorld {
             offset_mm,
             tilt_deg,
             scenes,
+            release_us,
             outcome: None,
         }
     }
@@ -185,8 +188,9 @@ impl World for CatchWorld {
         exposure_us: f64,
         faults: &[ImageFault; FINGERS],
     ) -> [Option<quant::Tensor3<u8>>; FINGERS] {
-        let fallen = Ruler::fallen_at(mid_us);
-        let moving = !self.ruler.held();
+        let since = mid_us - self.release_us;
+        let fallen = Ruler::fallen_at(since);
+        let moving = !self.ruler.held() && since > 0.0;
         std::array::from_fn(|f| {
             let tear = match faults[f] {
                 ImageFault::Dropped => return None,
@@ -207,7 +211,7 @@ impl World for CatchWorld {
                     style: self.style.clone(),
                 });
                 if moving {
-                    let blur_mm = Ruler::speed_at(mid_us) * exposure_us / 1e6;
+                    let blur_mm = Ruler::speed_at(since) * exposure_us / 1e6;
                     scene.camera.object_motion = [0.0, (blur_mm * pose.scale() as f64) as f32];
                 }
             }
@@ -231,11 +235,11 @@ impl World for CatchWorld {
             return true;
         }
         let closed = hand.thumb.contact && hand.index.contact;
-        let fallen = self.ruler.tick(now_us, false);
+        let fallen = self.ruler.tick(now_us - self.release_us, false);
         let outcome = if closed {
             let held = self.laterally_held() && self.between_pads(fallen) >= self.g.min_grip_mm;
             if held {
-                self.ruler.tick(now_us, true);
+                self.ruler.tick(now_us - self.release_us, true);
                 Some(CatchOutcome::Caught)
             } else if !self.laterally_held() {
                 Some(CatchOutcome::ClosedBeside)
@@ -246,7 +250,7 @@ impl World for CatchWorld {
             }
         } else if self.tip_z(fallen) - self.ruler_length_mm() > self.g.pad_height_mm / 2.0 {
             Some(CatchOutcome::FellThrough)
-        } else if now_us >= self.g.timeout_us {
+        } else if now_us - self.release_us >= self.g.timeout_us {
             Some(CatchOutcome::Timeout)
         } else {
             None
@@ -271,8 +275,14 @@ use crate::ethercat::pdo::GraspCommand;
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct CatchConfig {
     pub geometry: CatchGeometry,
-    /// Positive pixels summed over all five fingers.
+    /// Positive pixels summed over all five fingers, at least.
     pub threshold: u32,
+    /// The controller calibrates on the held ruler (out of view) this long before the
+    /// release, then needs the largest sum it saw plus `margin`.
+    pub calibration_us: f64,
+    pub margin: u32,
+    /// Fingers whose counts are summed.
+    pub fingers: [bool; FINGERS],
     pub max_age_ms: u8,
 }
 
@@ -280,7 +290,10 @@ impl Default for CatchConfig {
     fn default() -> Self {
         Self {
             geometry: CatchGeometry::default(),
-            threshold: 300,
+            threshold: 500,
+            calibration_us: 250_000.0,
+            margin: 300,
+            fingers: [true; FINGERS],
             max_age_ms: 150,
         }
     }
@@ -290,13 +303,17 @@ impl CatchConfig {
     pub fn trigger(&self) -> TriggerConfig {
         TriggerConfig {
             threshold: self.threshold,
-            fingers: [true; FINGERS],
+            fingers: self.fingers,
             mode: Mode::FirstCycle,
             max_age_ms: self.max_age_ms,
             min_fingers: 1,
             class: 0,
             command: GraspCommand::Catch,
             halt_arm: false,
+            baseline: Some(crate::control::Baseline {
+                until_us: self.calibration_us,
+                margin: self.margin,
+            }),
         }
     }
 }
@@ -329,7 +346,7 @@ impl Breakdown {
             + self.finger_motion
     }
 
-    fn of(log: &RunLog, end_us: f64) -> Option<Self> {
+    fn of(log: &RunLog, release_us: f64, end_us: f64) -> Option<Self> {
         let t = log.trigger.as_ref()?;
         let decisive = t
             .trigger
@@ -345,7 +362,7 @@ impl Breakdown {
         let delivered = t.delivered_us?;
         let ms = |a: f64, b: f64| (b - a) / 1e3;
         Some(Self {
-            wait_for_frame: ms(0.0, exposure),
+            wait_for_frame: ms(release_us, exposure),
             exposure_and_readout: ms(exposure, decisive.ready_us),
             five_camera_processing: ms(decisive.ready_us, decisive.done_us),
             ethercat_to_pc: ms(decisive.done_us, t.trigger.at_us),
@@ -365,7 +382,7 @@ pub struct CatchTrial {
     /// `sqrt(2 d / g)` from the fallen distance when the pads closed, ms.
     pub response_ms: Option<f64>,
     pub fallen_mm: f64,
-    /// Release to the first exposure, ms (the frame phase).
+    /// Release to the first exposure after it, ms (the frame phase).
     pub phase_ms: f64,
     pub lateral_offset_mm: f64,
     pub ruler_length_mm: f64,
@@ -374,6 +391,11 @@ pub struct CatchTrial {
     pub trigger_finger: Option<String>,
     pub breakdown: Option<Breakdown>,
     pub failure: Option<String>,
+    /// Every change of the summed fresh count the controller saw: (ms after the release,
+    /// sum); negative times are the calibration.
+    pub trace: Vec<(f64, u32)>,
+    /// The threshold in force when the trigger fired.
+    pub threshold: Option<u32>,
 }
 
 /// The experiment's summary.
@@ -431,22 +453,23 @@ pub fn trial(
     let mut rng = Rng::new(trial_seed);
     let period = setup.system.camera.period_us();
     let phase_us = rng.f32() as f64 * period;
-    let mut world = CatchWorld::new(config.geometry, &mut rng, setup.paint);
+    let release_us = config.calibration_us;
+    let mut world = CatchWorld::new(config.geometry, &mut rng, setup.paint, release_us);
     let log = setup.run(
         &mut world,
         config.trigger(),
         trial_seed,
         phase_us,
-        config.geometry.timeout_us,
+        release_us + config.geometry.timeout_us,
     )?;
     let (outcome, end_us) = world
         .outcome()
         .cloned()
         .unwrap_or((CatchOutcome::Timeout, log.end_us));
-    let fallen = Ruler::fallen_at(end_us);
+    let fallen = Ruler::fallen_at(end_us - release_us);
     let caught = outcome == CatchOutcome::Caught;
     let breakdown = if caught {
-        Breakdown::of(&log, end_us)
+        Breakdown::of(&log, release_us, end_us)
     } else {
         None
     };
@@ -483,13 +506,19 @@ pub fn trial(
         caught,
         response_ms: caught.then(|| crate::plant::response_ms(fallen)),
         fallen_mm: fallen,
-        phase_ms: phase_us / 1e3,
+        phase_ms: (phase_us - release_us).rem_euclid(period) / 1e3,
         lateral_offset_mm: world.offset_mm(),
         ruler_length_mm: world.ruler_length_mm(),
         trigger_sum: log.trigger.as_ref().map(|t| t.trigger.sum),
         trigger_finger,
         breakdown,
         failure,
+        trace: log
+            .trace
+            .iter()
+            .map(|p| ((p.t_us - release_us) / 1e3, p.sum))
+            .collect(),
+        threshold: log.trigger.as_ref().map(|t| t.trigger.threshold),
     };
     Ok((t, log))
 }

@@ -74,6 +74,8 @@ impl HandoverConfig {
             class: 0,
             command: GraspCommand::Power,
             halt_arm: false,
+
+            baseline: None,
         }
     }
 }

@@ -65,6 +65,8 @@ impl PencilConfig {
             class: 0,
             command: GraspCommand::Pinch,
             halt_arm: true,
+
+            baseline: None,
         }
     }
 }

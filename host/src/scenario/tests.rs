@@ -109,7 +109,7 @@ fn an_unknown_object_is_refused_and_never_acted_on() {
     bad.class = 7;
     let config = CatchConfig::default();
     let mut rng = crate::dataset::rng::Rng::new(1);
-    let mut world = catch::CatchWorld::new(config.geometry, &mut rng, bad.paint);
+    let mut world = catch::CatchWorld::new(config.geometry, &mut rng, bad.paint, 0.0);
     let log = bad
         .run(&mut world, config.trigger(), 1, 20_000.0, 300_000.0)
         .unwrap();
