@@ -55,7 +55,7 @@ impl Default for HandoverConfig {
                 [20.0, -10.0],
                 [38.0, 0.0],
             ],
-            threshold: 8_000,
+            threshold: 6_000,
             periods: 3,
             min_fingers: 3,
             max_age_ms: 150,

@@ -309,7 +309,7 @@ impl SystemSummary {
                 self.ethercat_counter_gaps
             ),
             format!(
-                "controller refused: {} cycles without data, {} flagged values, {} stale values, {} cycles with hand errors",
+                "controller left out: {} cycles without data, {} finger values not valid or flagged (no result yet, dropped, aborted), {} stale values, {} cycles with the hand in error (no weights yet, unknown class)",
                 self.controller_missing_cycles,
                 self.controller_flagged_values,
                 self.controller_stale_values,
