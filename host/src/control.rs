@@ -211,9 +211,6 @@ impl Controller {
             self.latest[f] = Some(e);
             fresh.push(e);
         }
-        if self.trigger.is_some() {
-            return Decision::default();
-        }
         let fired = match self.config.mode {
             Mode::FirstCycle => {
                 let sum: u32 = fresh.iter().map(|e| e.positive as u32).sum();
@@ -238,7 +235,8 @@ impl Controller {
             }
             Mode::ConsecutivePeriods(n) => self.periods(now_us, inputs, n),
         };
-        match fired {
+        // After the trigger the trace goes on; the controller acts once.
+        match fired.filter(|_| self.trigger.is_none()) {
             Some((sum, evidence)) => {
                 self.trigger = Some(Trigger {
                     at_us: now_us,

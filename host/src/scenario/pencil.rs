@@ -47,7 +47,7 @@ impl Default for PencilConfig {
             pinch_offset_mm: 25.0,
             pinch_tolerance_mm: 10.0,
             contact_mm: 55.0,
-            threshold: 300,
+            threshold: 600,
             periods: 1,
             max_age_ms: 150,
         }
