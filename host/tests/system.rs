@@ -184,3 +184,46 @@ fn pencil_scenario_reports_the_count_over_time() {
     let png = std::fs::read(&plot).unwrap();
     assert_eq!(&png[1..4], b"PNG");
 }
+
+#[test]
+fn the_scenarios_default_to_the_shipped_weights() {
+    let tmp = tempfile::tempdir().unwrap();
+    let w = |o: &str| s(&common::root().join(format!("weights/{o}/{o}.inhand"))).to_string();
+    let out = tmp.path().join("flash.bin");
+    let text = ok(&[
+        "flash",
+        "--package",
+        &w("ruler"),
+        &w("drill"),
+        &w("pencil"),
+        "--out",
+        s(&out),
+    ]);
+    // 20-byte header, three 48-byte table entries, three 4,816-byte streams.
+    assert!(text.contains("3 object classes, 14612 bytes"), "{text}");
+    let shown = ok(&["flash", "show", s(&out)]);
+    for o in ["ruler", "drill", "pencil"] {
+        assert!(shown.contains(o), "{shown}");
+    }
+    let j: serde_json::Value =
+        serde_json::from_str(&ok(&["scenario", "catch", "--trials", "2", "--json"])).unwrap();
+    assert_eq!(j["object"], "ruler");
+    assert!(
+        j["weights"]
+            .as_str()
+            .unwrap()
+            .contains("weights/ruler/ruler.inhand")
+    );
+    let j: serde_json::Value = serde_json::from_str(&ok(&[
+        "scenario",
+        "handover",
+        "--flash",
+        s(&out),
+        "--trials",
+        "1",
+        "--json",
+    ]))
+    .unwrap();
+    assert_eq!(j["object"], "drill");
+    assert_eq!(j["report"]["trials"].as_array().unwrap().len(), 1);
+}

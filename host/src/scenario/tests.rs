@@ -1,33 +1,28 @@
-//! Scenario tests on the built-in red-object example package (the trained weights are not
-//! needed to check the system's mechanics): small trial counts, bounded time.
+//! Scenario tests on the shipped trained weights (`weights/ruler`, `weights/drill`,
+//! `weights/pencil`): small trial counts, bounded time.
 
 use super::catch::{self, CatchConfig, CatchOutcome};
 use super::handover::{self, HandoverConfig};
 use super::pencil::{self, PencilConfig};
 use super::*;
-use crate::mcu::flash::FlashObject;
 
-const RED: Rgb = [0.85, 0.1, 0.1];
-
-fn setup() -> Setup {
-    let pkg = crate::defaults::package().unwrap();
+fn setup(object: &str) -> Setup {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let packages: Vec<std::path::PathBuf> = ["ruler", "drill", "pencil"]
+        .iter()
+        .map(|o| root.join(format!("weights/{o}/{o}.inhand")))
+        .collect();
     let flash = FlashImage::build(
-        vec![FlashObject {
-            name: "example".into(),
-            threshold: pkg.manifest.mask_threshold,
-            stream: pkg.stream().clone(),
-        }],
+        crate::commands::flash::objects(&packages).unwrap(),
         crate::mcu::flash::STM32H753_FLASH_BYTES,
     )
     .unwrap();
-    let mut s = Setup::new(flash, "example").unwrap();
-    s.paint = Some(RED);
-    s
+    Setup::new(flash, object).unwrap()
 }
 
 #[test]
 fn catch_trials_run_end_to_end_and_the_breakdown_adds_up() {
-    let s = setup();
+    let s = setup("ruler");
     let (r, logs) = catch::run(&s, &CatchConfig::default(), 3, 5, &|| ()).unwrap();
     assert_eq!(r.trials.len(), 3);
     for (t, log) in r.trials.iter().zip(&logs) {
@@ -59,7 +54,7 @@ fn catch_trials_run_end_to_end_and_the_breakdown_adds_up() {
 
 #[test]
 fn fault_injection_gives_no_wrong_trigger() {
-    let mut s = setup();
+    let mut s = setup("ruler");
     s.faults = Faults {
         link_errors: 0.01,
         frame_drops: 0.05,
@@ -89,18 +84,26 @@ fn fault_injection_gives_no_wrong_trigger() {
         }
     }
     // Handover and pencil under the same faults.
+    let s = Setup {
+        faults: s.faults,
+        ..setup("drill")
+    };
     let (h, hl) = handover::run(&s, &HandoverConfig::default(), 1, 3, &|| ()).unwrap();
     check_trigger_evidence(&hl[0], 150).unwrap();
     assert!(h.trials[0].outcome != handover::HandoverOutcome::ClosedOnAir);
+    let s = Setup {
+        faults: s.faults,
+        ..setup("pencil")
+    };
     let (_, pl) = pencil::run(&s, &PencilConfig::default(), 1, 3, &|| ()).unwrap();
     check_trigger_evidence(&pl[0], 150).unwrap();
 }
 
 #[test]
 fn an_unknown_object_is_refused_and_never_acted_on() {
-    let s = setup();
+    let s = setup("ruler");
     assert!(matches!(
-        Setup::new(s.flash.clone(), "drill"),
+        Setup::new(s.flash.clone(), "cup"),
         Err(ScenarioError::UnknownObject { .. })
     ));
     // The PC asks for class 7, which the flash does not have: the hand reports the error,
@@ -109,7 +112,7 @@ fn an_unknown_object_is_refused_and_never_acted_on() {
     bad.class = 7;
     let config = CatchConfig::default();
     let mut rng = crate::dataset::rng::Rng::new(1);
-    let mut world = catch::CatchWorld::new(config.geometry, &mut rng, bad.paint, 0.0);
+    let mut world = catch::CatchWorld::new(config.geometry, &mut rng, None, 0.0);
     let log = bad
         .run(&mut world, config.trigger(), 1, 20_000.0, 300_000.0)
         .unwrap();
