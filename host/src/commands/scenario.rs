@@ -140,7 +140,11 @@ fn default_packages() -> Vec<PathBuf> {
         .iter()
         .filter_map(|o| {
             let rel = PathBuf::from(format!("weights/{o}/{o}.inhand"));
-            roots.iter().map(|r| r.join(&rel)).find(|p| p.is_file())
+            roots
+                .iter()
+                .map(|r| r.join(&rel))
+                .find(|p| p.is_file())
+                .map(|p| std::fs::canonicalize(&p).unwrap_or(p))
         })
         .collect()
 }
