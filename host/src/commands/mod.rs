@@ -3,9 +3,11 @@
 pub mod dataset;
 pub mod estimate;
 pub mod evaluate;
+pub mod flash;
 pub mod infer;
 pub mod package;
 pub mod quantize;
+pub mod scenario;
 pub mod simulate;
 pub mod train;
 pub mod validate;
