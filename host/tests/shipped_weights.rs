@@ -13,7 +13,10 @@ const OBJECTS: [&str; 3] = ["ruler", "drill", "pencil"];
 fn report(object: &str) -> serde_json::Value {
     let path = root().join("weights").join(object).join("report.json");
     serde_json::from_slice(&std::fs::read(&path).unwrap_or_else(|e| {
-        panic!("{}: {e} (run the command in weights/README.md)", path.display())
+        panic!(
+            "{}: {e} (run the command in weights/README.md)",
+            path.display()
+        )
     }))
     .unwrap()
 }
@@ -32,7 +35,8 @@ fn packages_are_made_from_the_shipped_float_weights() {
         );
         assert_eq!(report(object)["float_weights_sha256"], float.fingerprint());
         let metrics: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(dir.join("float.metrics.json")).unwrap()).unwrap();
+            serde_json::from_slice(&std::fs::read(dir.join("float.metrics.json")).unwrap())
+                .unwrap();
         assert_eq!(metrics["weights_sha256"], float.fingerprint());
     }
 }
@@ -52,7 +56,10 @@ fn the_report_is_current_with_the_json_files() {
     ok(&["weights", "report", "--out", s(tmp.path())]);
     let fresh = std::fs::read_to_string(tmp.path().join("REPORT.md")).unwrap();
     let shipped = std::fs::read_to_string(root().join("weights/REPORT.md")).unwrap();
-    assert_eq!(fresh, shipped, "weights/REPORT.md is stale: run `inhand weights report`");
+    assert_eq!(
+        fresh, shipped,
+        "weights/REPORT.md is stale: run `inhand weights report`"
+    );
 }
 
 /// Margin between the reported test-split accuracy and a fresh set of 150 images, in points:
@@ -66,16 +73,35 @@ fn packages_reach_the_reported_accuracy_on_a_fresh_test_set() {
         let tmp = tempfile::tempdir().unwrap();
         let data = tmp.path().join("fresh");
         ok(&[
-            "dataset", "--object", object, "--count", "150", "--seed", "424242", "--split", "1",
-            "--out", s(&data),
+            "dataset",
+            "--object",
+            object,
+            "--count",
+            "150",
+            "--seed",
+            "424242",
+            "--split",
+            "1",
+            "--out",
+            s(&data),
         ]);
-        let pkg = root().join("weights").join(object).join(format!("{object}.inhand"));
+        let pkg = root()
+            .join("weights")
+            .join(object)
+            .join(format!("{object}.inhand"));
         let e: serde_json::Value = serde_json::from_str(&ok(&[
-            "evaluate", "--model", s(&pkg), "--data", s(&data.join("train")), "--json",
+            "evaluate",
+            "--model",
+            s(&pkg),
+            "--data",
+            s(&data.join("train")),
+            "--json",
         ]))
         .unwrap();
         let fresh = e["pixel_accuracy"].as_f64().unwrap();
-        let reported = report(object)["test_int8"]["pixel_accuracy"].as_f64().unwrap();
+        let reported = report(object)["test_int8"]["pixel_accuracy"]
+            .as_f64()
+            .unwrap();
         assert!(
             fresh >= reported - FRESH_MARGIN,
             "{object}: int8 accuracy {fresh:.2} % on a fresh set, reported {reported:.2} %"

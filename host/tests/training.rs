@@ -18,20 +18,38 @@ fn evaluate_agrees_with_the_quantizer_report() {
     let dir = tempfile::tempdir().unwrap();
     let sheet = dir.path().join("sheet.png");
     let int8: serde_json::Value = serde_json::from_str(&ok(&[
-        "evaluate", "--model", s(&pkg), "--data", s(&calib), "--json", "--sheet", s(&sheet),
+        "evaluate",
+        "--model",
+        s(&pkg),
+        "--data",
+        s(&calib),
+        "--json",
+        "--sheet",
+        s(&sheet),
     ]))
     .unwrap();
     assert_eq!(int8["kind"], "int8");
     assert_eq!(int8["images"], 24);
     let reported = cal["fixed"]["pixel_accuracy"].as_f64().unwrap() * 100.0;
-    assert!((int8["pixel_accuracy"].as_f64().unwrap() - reported).abs() < 1e-9, "{int8} vs {cal}");
+    assert!(
+        (int8["pixel_accuracy"].as_f64().unwrap() - reported).abs() < 1e-9,
+        "{int8} vs {cal}"
+    );
     let float_weights = example().join("float.safetensors");
     let float: serde_json::Value = serde_json::from_str(&ok(&[
-        "evaluate", "--model", s(&float_weights), "--data", s(&calib), "--json",
+        "evaluate",
+        "--model",
+        s(&float_weights),
+        "--data",
+        s(&calib),
+        "--json",
     ]))
     .unwrap();
     let reported = cal["float"]["pixel_accuracy"].as_f64().unwrap() * 100.0;
-    assert!((float["pixel_accuracy"].as_f64().unwrap() - reported).abs() < 1e-9, "{float} vs {cal}");
+    assert!(
+        (float["pixel_accuracy"].as_f64().unwrap() - reported).abs() < 1e-9,
+        "{float} vs {cal}"
+    );
     let png = image::open(&sheet).unwrap();
     assert_eq!(png.height(), 4 * 144 + 5 * 4, "12 images in rows of 3");
 }
@@ -61,7 +79,15 @@ mod with_trainer {
 
     fn dataset(dir: &std::path::Path, count: &str) {
         ok(&[
-            "dataset", "--object", "pencil", "--count", count, "--out", s(dir), "--seed", "5",
+            "dataset",
+            "--object",
+            "pencil",
+            "--count",
+            count,
+            "--out",
+            s(dir),
+            "--seed",
+            "5",
         ]);
     }
 
@@ -72,11 +98,22 @@ mod with_trainer {
         dataset(&data, "20");
         let out = tmp.path().join("pencil.safetensors");
         let args = [
-            "train", "--data", s(&data), "--out", s(&out), "--epochs", "2", "--max-steps", "3",
+            "train",
+            "--data",
+            s(&data),
+            "--out",
+            s(&out),
+            "--epochs",
+            "2",
+            "--max-steps",
+            "3",
             "--json",
         ];
         let m: serde_json::Value = serde_json::from_str(&ok(&args)).unwrap();
-        assert_eq!((m["steps"].as_u64(), m["train_images"].as_u64()), (Some(3), Some(18)));
+        assert_eq!(
+            (m["steps"].as_u64(), m["train_images"].as_u64()),
+            (Some(3), Some(18))
+        );
         assert_eq!(m["test"]["images"], 2);
         let on_disk: serde_json::Value =
             serde_json::from_slice(&std::fs::read(tmp.path().join("pencil.metrics.json")).unwrap())
@@ -84,14 +121,23 @@ mod with_trainer {
         assert_eq!(on_disk, m);
         // The weights are what `inhand quantize` and `inhand evaluate` read.
         let e: serde_json::Value = serde_json::from_str(&ok(&[
-            "evaluate", "--model", s(&out), "--data", s(&data.join("test")), "--json",
+            "evaluate",
+            "--model",
+            s(&out),
+            "--data",
+            s(&data.join("test")),
+            "--json",
         ]))
         .unwrap();
         assert_eq!(e["pixel_accuracy"], m["test"]["pixel_accuracy"]);
         let before = std::fs::read(&out).unwrap();
         let err = fails(&args);
         assert!(err.contains("exists") && err.contains("--force"), "{err}");
-        assert_eq!(std::fs::read(&out).unwrap(), before, "a refused run leaves the file alone");
+        assert_eq!(
+            std::fs::read(&out).unwrap(),
+            before,
+            "a refused run leaves the file alone"
+        );
     }
 
     #[test]
@@ -100,10 +146,19 @@ mod with_trainer {
         let out = tmp.path().join("w.safetensors");
         let missing = tmp.path().join("nothing-here");
         let err = fails(&["train", "--data", s(&missing), "--out", s(&out)]);
-        assert!(err.contains("nothing-here") && err.contains("train"), "{err}");
+        assert!(
+            err.contains("nothing-here") && err.contains("train"),
+            "{err}"
+        );
         let data = tmp.path().join("data");
         dataset(&data, "4");
-        let err = fails(&["train", "--data", s(&data), "--out", s(&tmp.path().join("w.bin"))]);
+        let err = fails(&[
+            "train",
+            "--data",
+            s(&data),
+            "--out",
+            s(&tmp.path().join("w.bin")),
+        ]);
         assert!(err.contains(".safetensors"), "{err}");
         let first_mask = std::fs::read_dir(data.join("train"))
             .unwrap()
@@ -113,8 +168,15 @@ mod with_trainer {
         std::fs::remove_file(first_mask).unwrap();
         let err = fails(&["train", "--data", s(&data), "--out", s(&out)]);
         assert!(err.contains("_mask.png"), "{err}");
-        let left: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
-        assert_eq!(left, vec![std::ffi::OsString::from("data")], "nothing written");
+        let left: Vec<_> = std::fs::read_dir(tmp.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(
+            left,
+            vec![std::ffi::OsString::from("data")],
+            "nothing written"
+        );
     }
 
     /// A run killed mid-way (Ctrl-C, OOM, a lost session) leaves neither weights nor metrics
@@ -126,7 +188,15 @@ mod with_trainer {
         dataset(&data, "12");
         let out = tmp.path().join("w.safetensors");
         let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_inhand"))
-            .args(["train", "--data", s(&data), "--out", s(&out), "--epochs", "100000"])
+            .args([
+                "train",
+                "--data",
+                s(&data),
+                "--out",
+                s(&out),
+                "--epochs",
+                "100000",
+            ])
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap();
@@ -140,8 +210,15 @@ mod with_trainer {
         }
         child.kill().unwrap();
         child.wait().unwrap();
-        let left: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
-        assert_eq!(left, vec![std::ffi::OsString::from("data")], "nothing written");
+        let left: Vec<_> = std::fs::read_dir(tmp.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(
+            left,
+            vec![std::ffi::OsString::from("data")],
+            "nothing written"
+        );
     }
 
     /// The whole `weights build` pipeline on a tiny set: every file it promises, a report that
@@ -151,8 +228,16 @@ mod with_trainer {
         let tmp = tempfile::tempdir().unwrap();
         let out = tmp.path().join("w");
         ok(&[
-            "weights", "build", "--object", "drill", "--out", s(&out), "--count", "20",
-            "--epochs", "1",
+            "weights",
+            "build",
+            "--object",
+            "drill",
+            "--out",
+            s(&out),
+            "--count",
+            "20",
+            "--epochs",
+            "1",
         ]);
         for f in [
             "float.safetensors",
@@ -169,6 +254,9 @@ mod with_trainer {
         assert!(report.contains("| drill | 2 |"), "{report}");
         std::fs::remove_file(out.join("REPORT.md")).unwrap();
         ok(&["weights", "report", "--out", s(&out)]);
-        assert_eq!(std::fs::read_to_string(out.join("REPORT.md")).unwrap(), report);
+        assert_eq!(
+            std::fs::read_to_string(out.join("REPORT.md")).unwrap(),
+            report
+        );
     }
 }

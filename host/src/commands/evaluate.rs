@@ -84,8 +84,11 @@ pub fn write_sheet(path: &Path, samples: &[Sample], predictions: &[&[Vec<bool>]]
                 .collect()
         })
         .collect();
-    let cells: Vec<(&image::RgbImage, &[&[bool]])> =
-        images.iter().zip(&masks).map(|(i, m)| (i, m.as_slice())).collect();
+    let cells: Vec<(&image::RgbImage, &[&[bool]])> = images
+        .iter()
+        .zip(&masks)
+        .map(|(i, m)| (i, m.as_slice()))
+        .collect();
     let sheet = contact_sheet(&cells, 3);
     quant::image::save_png(path, &image::DynamicImage::ImageRgb8(sheet))
         .with_context(|| format!("writing contact sheet {}", path.display()))

@@ -83,9 +83,7 @@ impl Model {
     pub fn mask(&self, image: &quant::Tensor3<u8>) -> Vec<bool> {
         match self {
             Model::Float(w) => quant::float::infer(w, image).mask(),
-            Model::Package(p) => {
-                quant::golden::infer(p.stream(), image).mask(p.network.threshold)
-            }
+            Model::Package(p) => quant::golden::infer(p.stream(), image).mask(p.network.threshold),
         }
     }
 }

@@ -57,10 +57,7 @@ pub fn run(a: Args) -> Result<()> {
     let metrics_path = inhand_train::metrics_path(&a.out);
     for p in [&a.out, &metrics_path] {
         if p.exists() && !a.force {
-            bail!(
-                "{} exists; pass --force to replace it",
-                p.display()
-            );
+            bail!("{} exists; pass --force to replace it", p.display());
         }
     }
     if a.out.extension().and_then(|e| e.to_str()) != Some("safetensors") {
@@ -69,8 +66,8 @@ pub fn run(a: Args) -> Result<()> {
             a.out.display()
         );
     }
-    let data = Dataset::load(&a.data)
-        .with_context(|| format!("loading dataset {}", a.data.display()))?;
+    let data =
+        Dataset::load(&a.data).with_context(|| format!("loading dataset {}", a.data.display()))?;
     let config = TrainConfig {
         epochs: a.epochs as usize,
         batch_size: a.batch_size as usize,
@@ -83,8 +80,7 @@ pub fn run(a: Args) -> Result<()> {
     let trained = inhand_train::train(&data, &config, &mut progress)
         .with_context(|| format!("training on {}", a.data.display()))?;
     progress.finish();
-    inhand_train::save(&trained, &a.out)
-        .with_context(|| format!("writing {}", a.out.display()))?;
+    inhand_train::save(&trained, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
     let m = &trained.metrics;
     if a.json {
         return super::print_json(m);

@@ -274,12 +274,8 @@ fn build(a: BuildArgs) -> Result<()> {
         let started = Instant::now();
         let calib: Vec<Sample> = data.train.iter().map(|e| e.sample.clone()).collect();
         let bar = crate::progress::Bar::new(false);
-        let (network, qreport) = quant::quantize::quantize(
-            &trained.weights,
-            &calib,
-            QuantizeOptions::default(),
-            &bar,
-        )?;
+        let (network, qreport) =
+            quant::quantize::quantize(&trained.weights, &calib, QuantizeOptions::default(), &bar)?;
         bar.finish();
         let quantize_seconds = started.elapsed().as_secs_f64();
         let package = Package::new(name, network, trained.weights.fingerprint(), qreport);

@@ -31,7 +31,9 @@ fn batch(len: usize) -> Batch {
 fn step(c: &mut Criterion) {
     let b = batch(8);
     let mut trainer = Trainer::new(&initial_weights(1), 1);
-    c.bench_function("train step, batch 8", |bench| bench.iter(|| trainer.step(&b, 1e-3)));
+    c.bench_function("train step, batch 8", |bench| {
+        bench.iter(|| trainer.step(&b, 1e-3))
+    });
 }
 
 criterion_group! {

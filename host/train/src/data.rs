@@ -71,7 +71,12 @@ impl Example {
         };
         Ok(Self {
             path: sample.path.clone(),
-            image: sample.image.data().iter().map(|&p| p as f32 / 256.0).collect(),
+            image: sample
+                .image
+                .data()
+                .iter()
+                .map(|&p| p as f32 / 256.0)
+                .collect(),
             mask: mask.iter().map(|&m| if m { 1.0 } else { 0.0 }).collect(),
             sample,
         })
@@ -88,7 +93,11 @@ pub struct Flip {
 /// Copy one `[72, 88]` plane into `out`, flipped as asked.
 pub fn flip_plane(plane: &[f32], flip: Flip, out: &mut Vec<f32>) {
     for y in 0..IMAGE_HEIGHT {
-        let sy = if flip.vertical { IMAGE_HEIGHT - 1 - y } else { y };
+        let sy = if flip.vertical {
+            IMAGE_HEIGHT - 1 - y
+        } else {
+            y
+        };
         let row = &plane[sy * IMAGE_WIDTH..(sy + 1) * IMAGE_WIDTH];
         if flip.horizontal {
             out.extend(row.iter().rev());

@@ -22,7 +22,11 @@ pub enum TrainError {
         reason: &'static str,
     },
     #[error("training diverged at epoch {epoch}, step {step}: loss is {loss}")]
-    Diverged { epoch: usize, step: usize, loss: f32 },
+    Diverged {
+        epoch: usize,
+        step: usize,
+        loss: f32,
+    },
     #[error(transparent)]
     Quant(#[from] quant::QuantError),
     #[error("{}: {source}", path.display())]

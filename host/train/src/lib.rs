@@ -35,7 +35,6 @@ pub use error::{Result, TrainError};
 pub use metrics::{Quality, evaluate};
 pub use model::InhandNet;
 
-
 /// Training settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrainConfig {
@@ -204,7 +203,10 @@ pub fn initial_weights(seed: u64) -> FloatWeights {
 /// Fraction of object pixels over all masks of `examples`.
 pub fn object_fraction(examples: &[Example]) -> f64 {
     let (on, all) = examples.iter().fold((0.0f64, 0usize), |(on, all), e| {
-        (on + e.mask.iter().map(|&m| m as f64).sum::<f64>(), all + e.mask.len())
+        (
+            on + e.mask.iter().map(|&m| m as f64).sum::<f64>(),
+            all + e.mask.len(),
+        )
     });
     on / all.max(1) as f64
 }
@@ -214,7 +216,9 @@ pub fn with_output_prior(weights: FloatWeights, fraction: f64) -> FloatWeights {
     let f = fraction.clamp(0.001, 0.999);
     let mut convs = weights.convs().to_vec();
     let last = convs.last_mut().expect("five convolutions");
-    last.bias.iter_mut().for_each(|b| *b = (f / (1.0 - f)).ln() as f32);
+    last.bias
+        .iter_mut()
+        .for_each(|b| *b = (f / (1.0 - f)).ln() as f32);
     FloatWeights::new(convs).expect("finite weights")
 }
 

@@ -34,7 +34,11 @@ fn tiny_dataset(train: u32, test: u32) -> tempfile::TempDir {
         let d = dir.path().join(split);
         std::fs::create_dir(&d).unwrap();
         for i in 0..n {
-            write_pair(&d, &format!("{i:03}"), i + if split == "test" { 100 } else { 0 });
+            write_pair(
+                &d,
+                &format!("{i:03}"),
+                i + if split == "test" { 100 } else { 0 },
+            );
         }
     }
     dir
@@ -83,7 +87,10 @@ fn a_few_steps_lower_the_loss() {
         rec.losses
     );
     let m = &trained.metrics;
-    assert_eq!((m.train_images, m.test_images, m.steps, m.epochs_run), (16, 4, 24, 6));
+    assert_eq!(
+        (m.train_images, m.test_images, m.steps, m.epochs_run),
+        (16, 4, 24, 6)
+    );
     assert_eq!(m.weights_sha256, trained.weights.fingerprint());
     assert_eq!(m.test.images, 4);
     // The metrics are what quant's float reference measures on the written weights.
@@ -123,7 +130,11 @@ fn burn_forward_matches_the_float_reference() {
     let weights = inhand_train::initial_weights(11);
     let device = Device::flex();
     let net = InhandNet::from_weights(&weights, &device);
-    assert_eq!(net.to_weights().unwrap(), weights, "round trip through burn");
+    assert_eq!(
+        net.to_weights().unwrap(),
+        weights,
+        "round trip through burn"
+    );
     for e in &data.train {
         let x = Tensor::<4>::from_data(TensorData::new(e.image.clone(), [1, 3, H, W]), &device);
         let got = net.forward(x).into_data().to_vec::<f32>().unwrap();
@@ -134,14 +145,24 @@ fn burn_forward_matches_the_float_reference() {
             .zip(want)
             .map(|(a, b)| (a - b).abs())
             .fold(0.0f32, f32::max);
-        assert!(worst < 1e-4, "{}: max |burn - reference| = {worst}", e.path.display());
+        assert!(
+            worst < 1e-4,
+            "{}: max |burn - reference| = {worst}",
+            e.path.display()
+        );
     }
 }
 
 #[test]
 fn initial_weights_depend_only_on_the_seed() {
-    assert_eq!(inhand_train::initial_weights(3), inhand_train::initial_weights(3));
-    assert_ne!(inhand_train::initial_weights(3), inhand_train::initial_weights(4));
+    assert_eq!(
+        inhand_train::initial_weights(3),
+        inhand_train::initial_weights(3)
+    );
+    assert_ne!(
+        inhand_train::initial_weights(3),
+        inhand_train::initial_weights(4)
+    );
 }
 
 proptest! {
@@ -163,7 +184,10 @@ proptest! {
 fn a_batch_flips_image_and_mask_together() {
     let dir = tiny_dataset(2, 1);
     let data = Dataset::load(dir.path()).unwrap();
-    let flip = Flip { horizontal: true, vertical: true };
+    let flip = Flip {
+        horizontal: true,
+        vertical: true,
+    };
     let b = batch(&data.train, &[(1, flip), (0, Flip::default())]);
     assert_eq!(b.len, 2);
     assert_eq!(b.images.len(), 2 * 3 * PIXELS);
@@ -200,7 +224,10 @@ fn bad_datasets_are_refused_with_the_file_named() {
         .save(grey.path().join("test/000_mask.png"))
         .unwrap();
     let err = Dataset::load(grey.path()).unwrap_err().to_string();
-    assert!(err.contains("test/000_mask.png") && err.contains("128"), "{err}");
+    assert!(
+        err.contains("test/000_mask.png") && err.contains("128"),
+        "{err}"
+    );
 
     let small = tiny_dataset(2, 1);
     image::GrayImage::new(44, 36)
@@ -215,14 +242,41 @@ fn bad_settings_are_refused_before_training() {
     let dir = tiny_dataset(2, 1);
     let data = Dataset::load(dir.path()).unwrap();
     for (config, field) in [
-        (TrainConfig { epochs: 0, ..TrainConfig::default() }, "epochs"),
-        (TrainConfig { batch_size: 0, ..TrainConfig::default() }, "batch_size"),
-        (TrainConfig { learning_rate: f64::NAN, ..TrainConfig::default() }, "learning_rate"),
-        (TrainConfig { max_steps: Some(0), ..TrainConfig::default() }, "max_steps"),
+        (
+            TrainConfig {
+                epochs: 0,
+                ..TrainConfig::default()
+            },
+            "epochs",
+        ),
+        (
+            TrainConfig {
+                batch_size: 0,
+                ..TrainConfig::default()
+            },
+            "batch_size",
+        ),
+        (
+            TrainConfig {
+                learning_rate: f64::NAN,
+                ..TrainConfig::default()
+            },
+            "learning_rate",
+        ),
+        (
+            TrainConfig {
+                max_steps: Some(0),
+                ..TrainConfig::default()
+            },
+            "max_steps",
+        ),
     ] {
         match inhand_train::train(&data, &config, &mut inhand_train::Silent) {
             Err(TrainError::Setting { field: f, .. }) => assert_eq!(f, field),
-            other => panic!("expected a Setting error for {field}, got {:?}", other.err()),
+            other => panic!(
+                "expected a Setting error for {field}, got {:?}",
+                other.err()
+            ),
         }
     }
 }
@@ -239,6 +293,9 @@ fn a_diverging_run_is_an_error_not_a_file() {
     };
     match inhand_train::train(&data, &config, &mut inhand_train::Silent) {
         Err(TrainError::Diverged { .. }) | Err(TrainError::Quant(_)) => {}
-        other => panic!("a learning rate of 1e30 must diverge, got {:?}", other.map(|t| t.metrics)),
+        other => panic!(
+            "a learning rate of 1e30 must diverge, got {:?}",
+            other.map(|t| t.metrics)
+        ),
     }
 }
