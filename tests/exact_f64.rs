@@ -1,4 +1,4 @@
-//! The first exact-equality check of SPEC section 3: random float weights quantized to random
+//! The first exact-equality check of design.md section 3: random float weights quantized to random
 //! valid formats (`QuantizedNetwork::from_float`), then the integer golden model
 //! (`quant::golden::infer`) and the f64 evaluation of the same quantized network
 //! (`quant::fixed::evaluate_f64`: dequantized weights and activations, `floor(v * 2^f_y + 0.5)`

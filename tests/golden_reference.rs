@@ -1,4 +1,4 @@
-//! The golden model (`quant::golden`) against a plain loop-by-loop transcription of SPEC
+//! The golden model (`quant::golden`) against a plain loop-by-loop transcription of design.md
 //! section 3, written here independently of it: per output feature, per output pixel,
 //! `acc = (bias << bias_shift) + sum over c, ky, kx` with zero padding, round half up, arithmetic
 //! shift, clamp; plain 2x2 max pooling and nearest x2 upsampling loops.
@@ -55,7 +55,7 @@ impl Map {
     }
 }
 
-/// SPEC section 3 for one record, one output pixel: the pre-activation `acc >> out_shift`.
+/// design.md section 3 for one record, one output pixel: the pre-activation `acc >> out_shift`.
 fn reference_pixel(input: &Map, r: &WeightRecord, y: usize, x: usize, ev: &mut Events) -> i32 {
     let s = input.shape;
     let mut acc: i64 = (r.bias as i64) << r.bias_shift;

@@ -1,4 +1,4 @@
-//! The 112-byte weight record and the 4,816-byte stream of SPEC section 4: byte layout, round
+//! The 112-byte weight record and the 4,816-byte stream of design.md section 4: byte layout, round
 //! trips, and every refusal of `RecordStream::from_bytes` naming the record index, layer and
 //! feature.
 
@@ -12,7 +12,7 @@ use quant::{QuantError, RecordStream, WeightRecord};
 /// Stream bytes of one inference.
 const STREAM_BYTES: usize = 4_816;
 
-/// `(layer name, Cin, feature)` of every record index, written out from SPEC section 4.
+/// `(layer name, Cin, feature)` of every record index, written out from design.md section 4.
 fn owner(index: usize) -> (&'static str, usize, usize) {
     match index {
         0..=11 => ("conv1", 3, index),
@@ -69,7 +69,7 @@ fn stream_is_4816_bytes() {
     assert_eq!(some_stream().to_bytes().len(), STREAM_BYTES);
 }
 
-/// Field positions of SPEC section 4, byte by byte.
+/// Field positions of design.md section 4, byte by byte.
 #[test]
 fn record_layout() {
     let mut r = WeightRecord {

@@ -2,7 +2,7 @@
 //! streams, camera images, small feature maps, float weights and fixed-point formats, and a
 //! tiny deterministic generator for data that need not shrink.
 //!
-//! The strategies deliberately over-weight the corner values of SPEC section 3: weights at
+//! The strategies deliberately over-weight the corner values of design.md section 3: weights at
 //! -128 / 127, biases at the i16 extremes, shifts at 0 and at their maxima, images that are all
 //! 0 or all 255. Every record they produce satisfies [`RecordStream::new`]: zero weights beyond
 //! the layer's Cin and an accumulator bound below 2^31 (a generated bias that breaks the bound
@@ -16,7 +16,7 @@ use quant::network::{ConvSpec, LANES, Network, Shape, TAPS};
 use quant::record::{MAX_BIAS_SHIFT, MAX_OUT_SHIFT};
 use quant::{Formats, RecordStream, Tensor3, WeightRecord};
 
-/// Exclusive limit of the accumulator bound (SPEC section 3: |acc| < 2^31).
+/// Exclusive limit of the accumulator bound (design.md section 3: |acc| < 2^31).
 pub const ACC_LIMIT: u64 = 1 << 31;
 
 /// SplitMix64: a tiny deterministic generator for bulk data (image noise) that is derived from
@@ -122,7 +122,7 @@ pub fn stream() -> impl Strategy<Value = RecordStream> {
         .map(|s: &ConvSpec| records(s.cin, s.cout))
         .collect();
     per_conv.prop_map(|convs| {
-        RecordStream::new(convs.concat()).expect("generated records satisfy the SPEC")
+        RecordStream::new(convs.concat()).expect("generated records satisfy the design constraints")
     })
 }
 

@@ -1,4 +1,4 @@
-// The accelerator top level (seed 004 section III-C, Fig. 4; SPEC section 5;
+// The accelerator top level (Fast Reactive Grasping section III-C, Fig. 4; design.md section 5;
 // `sim::accel::Accelerator`): the program control, the convolution, pooling and upsampling
 // units, the weight registers, the link receiver and the seven block-RAM banks (five camera
 // banks of 3 planes, two working banks of 12 planes; 39 planes of H x W bytes).

@@ -1,4 +1,4 @@
-// Block-RAM banks (seed 004 section III-C-2, Fig. 4; SPEC section 5; `sim::bram`).
+// Block-RAM banks (Fast Reactive Grasping section III-C-2, Fig. 4; design.md section 5; `sim::bram`).
 //
 // A bank is PLANES planes of DEPTH bytes (H x W, 6,336 B at 88x72). Each plane is its own
 // simple dual-port memory (`bram_plane`, inferred as block RAM: 2 RAMB36 per 6,336 B plane):

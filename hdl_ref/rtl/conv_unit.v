@@ -1,4 +1,4 @@
-// The convolution unit (seed 004 section III-C-1, Fig. 5; SPEC sections 3 and 5;
+// The convolution unit (Fast Reactive Grasping section III-C-1, Fig. 5; design.md sections 3 and 5;
 // `sim::conv`): 12 lanes x 9 taps = 108 DSP48E1, one output pixel of one output feature per
 // cycle. One pass computes one output feature over the whole map with the active weights.
 //
@@ -202,7 +202,7 @@ module conv_unit #(
         for (l = 0; l < LANES; l = l + 1) begin : g_lane
             wire [17*TAPS-1:0] p;
             for (t = 0; t < TAPS; t = t + 1) begin : g_tap
-                // Tap t = ky * 3 + kx; record byte l * 9 + t (SPEC section 4).
+                // Tap t = ky * 3 + kx; record byte l * 9 + t (design.md section 4).
                 wire [24*LANES-1:0] col = (t % 3 == 0) ? win0 : (t % 3 == 1) ? win1 : win2;
                 dsp_mul u_dsp (
                     .clk(clk),
@@ -246,7 +246,7 @@ module conv_unit #(
         total <= l3_0 + l3_1;
     end
 
-    // ---- Bias, round, shift, saturate, write (SPEC section 3) ---------------------------------
+    // ---- Bias, round, shift, saturate, write (design.md section 3) ---------------------------------
     wire signed [15:0] bias = weights[8*108 +: 16];
     wire [7:0] bias_shift = weights[8*110 +: 8];
     wire [7:0] out_shift = weights[8*111 +: 8];

@@ -1,8 +1,8 @@
-// One DSP48E1 of the convolution unit (seed 004 Fig. 5; SPEC section 5; the `multiply` stage of
+// One DSP48E1 of the convolution unit (Fast Reactive Grasping Fig. 5; design.md section 5; the `multiply` stage of
 // `sim::config::PipelineStages`, 4 cycles): an unsigned 8-bit pixel times a signed 8-bit
 // weight, with the DSP's input registers (A1/A2, B1/B2), the multiplier register M and the
 // output register P. The pixel is zero-extended to a 9-bit signed operand, so the product is
-// the exact 17-bit signed value of SPEC section 3 and synthesis maps the multiplier onto one
+// the exact 17-bit signed value of design.md section 3 and synthesis maps the multiplier onto one
 // DSP48E1 (25 x 18 signed).
 
 module dsp_mul (

@@ -1,4 +1,4 @@
-// The per-lane 3-line buffers of the convolution unit (seed 004 section III-C-1, Fig. 5; SPEC
+// The per-lane 3-line buffers of the convolution unit (Fast Reactive Grasping section III-C-1, Fig. 5; design.md
 // section 5; `sim::linebuf`).
 //
 // Each lane keeps the two previous rows of its input plane in two line FIFOs of W + 2 column

@@ -1,4 +1,4 @@
-// The FPGA side of the microcontroller link (seed 004 section III-C and Fig. 4; SPEC sections 4
+// The FPGA side of the microcontroller link (Fast Reactive Grasping section III-C and Fig. 4; design.md sections 4
 // and 5; `sim::link::McuLink`): a byte-wise parallel interface with a request/strobe
 // handshake.
 //

@@ -1,4 +1,4 @@
-// 2x2 max pooling, stride 2 (seed 004 section III-C-1; SPEC section 5; `sim::pool::PoolUnit`).
+// 2x2 max pooling, stride 2 (Fast Reactive Grasping section III-C-1; design.md section 5; `sim::pool::PoolUnit`).
 //
 // All planes in parallel, one input pixel per cycle, H x W cycles. The first read (pixel 0) is
 // issued in the start cycle, which is the previous layer's last cycle, so pixel 0 is on the

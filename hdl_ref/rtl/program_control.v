@@ -1,4 +1,4 @@
-// Program control (seed 004 section III-C and Fig. 4; SPEC section 5; `sim::control` and
+// Program control (Fast Reactive Grasping section III-C and Fig. 4; design.md section 5; `sim::control` and
 // `sim::program`): a state machine that walks the fixed nine-layer program.
 //
 // Layer program (image H x W; step i > 0 reads working bank (i - 1) % 2 and writes working

@@ -1,4 +1,4 @@
-// Nearest-neighbour upsampling by 2 (seed 004 section III-C-1; SPEC section 5;
+// Nearest-neighbour upsampling by 2 (Fast Reactive Grasping section III-C-1; design.md section 5;
 // `sim::pool::UpsampleUnit`).
 //
 // One output pixel per cycle on all planes, 2H x 2W cycles. Output pixel (y, x) is input

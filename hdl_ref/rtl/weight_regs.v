@@ -1,5 +1,5 @@
-// The double-buffered weight registers (seed 004 section III-C-1: "stored in a double
-// buffered shift register"; SPEC sections 4 and 5; `sim::weights`).
+// The double-buffered weight registers (Fast Reactive Grasping section III-C-1: "stored in a double
+// buffered shift register"; design.md sections 4 and 5; `sim::weights`).
 //
 // The shadow register is a 112-byte shift register that the microcontroller link fills one
 // byte per strobe (byte 0 first, so after 112 strobes byte i sits at bits 8i..8i+7); the

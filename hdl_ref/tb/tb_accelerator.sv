@@ -1,11 +1,11 @@
-// Test bench of the accelerator (issue 5 item 2; SPEC section 5): loads an image and a weight
+// Test bench of the accelerator (issue 5 item 2; design.md section 5): loads an image and a weight
 // stream from files, plays the microcontroller side of the link at the configured rate, runs
 // one whole inference, writes every layer's output and the per-layer cycle counts to files,
 // compares them with expected files and ends with one line: `PASS: ...` or `FAIL: ...`.
 //
 // Plusargs (all files one hex byte per line, planes after planes):
 //   +image=FILE       3 x H x W bytes (R, G, B planes)
-//   +weights=FILE     43 x 112 bytes (the record stream in schedule order, SPEC section 4)
+//   +weights=FILE     43 x 112 bytes (the record stream in schedule order, design.md section 4)
 //   +expect=DIR       DIR/layer<i>.hex for i = 0..8 and DIR/cycles.txt ("<cycles> <stall>"
 //                     per layer, then the total)
 //   +out=DIR          writes DIR/layer<i>.hex, DIR/cycles.txt ("<i> <cycles> <stall> <passes>"
@@ -122,7 +122,7 @@ module tb_accelerator #(
         endcase
     endfunction
 
-    // Output planes and plane size of layer l (SPEC section 2, at H x W).
+    // Output planes and plane size of layer l (design.md section 2, at H x W).
     function integer out_planes(input integer l);
         out_planes = l == 7 ? 6 : l == 8 ? 1 : 12;
     endfunction

@@ -1,6 +1,6 @@
-//! The five fingertip cameras (seed 004 section III-A: OV2640 modules, 88x72 RGB888, "all 5
+//! The five fingertip cameras (Fast Reactive Grasping section III-A: OV2640 modules, 88x72 RGB888, "all 5
 //! cameras are synchronized and new frames are received at equal time intervals", 10.4 Hz;
-//! SPEC section 8).
+//! design.md section 8).
 //!
 //! One [`CameraRig`] drives all five: frame `k` of every camera is exposed from
 //! `phase + k * period` for `exposure_us` and read out into the FPGA's camera banks in the
@@ -9,7 +9,7 @@
 //! (the renderer's `object_motion` / `camera_motion`), so the capture time of a frame is its
 //! mid-exposure time. Faults are injected per image: a dropped frame never reaches its bank;
 //! a torn frame arrives with some rows shifted, missing or repeated (the renderer's
-//! [`crate::dataset::scene::Tear`], seed 004 Fig. 8 note).
+//! [`crate::dataset::scene::Tear`], Fast Reactive Grasping Fig. 8 note).
 //!
 //! The exposure and readout times are not in the paper; the defaults are configuration.
 

@@ -1,4 +1,4 @@
-//! The grasp-trigger controllers on the robot's control PC (seed 004 section IV-B): they see
+//! The grasp-trigger controllers on the robot's control PC (Fast Reactive Grasping section IV-B): they see
 //! nothing but the decoded 1 kHz process data of the hand ([`crate::ethercat::pdo::Inputs`]).
 //!
 //! - ruler catch: "positive classified pixels in all finger cameras are counted and an

@@ -1,5 +1,5 @@
-//! The in-hand FPGA as the system sees it (seed 004 section III-A: "parallelization of frame
-//! processing is not intended"; SPEC sections 5 and 8): the five images of a camera period
+//! The in-hand FPGA as the system sees it (Fast Reactive Grasping section III-A: "parallelization of frame
+//! processing is not intended"; design.md sections 5 and 8): the five images of a camera period
 //! wait in their camera banks and are segmented one after another, in finger order, by the
 //! cycle-accurate accelerator of `sim`, whose weight link is driven by the microcontroller's
 //! [`Loader`]. An inference's time is its simulated cycle count at the FPGA clock (5.46 ms

@@ -1,4 +1,4 @@
-//! The physical plants of the three experiments (seed 004 sections III-A and IV-B; SPEC
+//! The physical plants of the three experiments (Fast Reactive Grasping sections III-A and IV-B; design.md
 //! section 8): the falling ruler, the hand's three motors, the arm's linear motion and the
 //! person holding out the drill. Each is a unit with private state and a `tick`.
 //!

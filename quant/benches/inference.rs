@@ -1,5 +1,5 @@
 //! One-core throughput of the golden int8 model and the float32 reference on one 88x72 image
-//! (SPEC sections 2-3). Criterion reports images/s (`Throughput::Elements(1)`).
+//! (design.md sections 2-3). Criterion reports images/s (`Throughput::Elements(1)`).
 //!
 //! ```text
 //! cargo bench -p quant --bench inference -- --warm-up-time 1 --measurement-time 5

@@ -84,7 +84,7 @@ pub enum QuantError {
     },
     #[error("{}: no images (*.png other than *_mask.png) in this folder", dir.display())]
     EmptyImageFolder { dir: PathBuf },
-    /// Formats that break the contract of SPEC section 3 for a layer.
+    /// Formats that break the contract of design.md section 3 for a layer.
     #[error("layer {layer}: {detail}")]
     Range { layer: &'static str, detail: String },
     #[error("{}: package is inconsistent: {detail}", path.display())]

@@ -1,7 +1,7 @@
-//! Dynamic fixed-point formats (seed 004 section III-B, after its reference [32]) and the
+//! Dynamic fixed-point formats (Fast Reactive Grasping section III-B, after its reference [32]) and the
 //! quantized network they define: per-layer fractional lengths of weights, biases and
 //! activations, the shifts that convert between them, and the f64 evaluation used for the first
-//! exact-equality check of SPEC section 3.
+//! exact-equality check of design.md section 3.
 //!
 //! A value with fractional length `f` is `integer * 2^-f`. The input image has `f = 8`
 //! (pixel / 256); pooling and upsampling keep the format, so each convolution's input format is
@@ -42,7 +42,7 @@ impl ConvFormat {
         self.f_in + self.f_w - self.f_out
     }
 
-    /// Check both shifts against SPEC ranges (`bias_shift` 0..=15, `out_shift` 0..=31).
+    /// Check both shifts against the design ranges (`bias_shift` 0..=15, `out_shift` 0..=31).
     pub fn check(&self, layer: &'static str) -> Result<()> {
         let (bs, os) = (self.bias_shift(), self.out_shift());
         if !(0..=MAX_BIAS_SHIFT as i32).contains(&bs) {
@@ -145,7 +145,7 @@ pub struct QuantizedNetwork {
 
 impl QuantizedNetwork {
     /// Quantize `weights` to `formats`; refuses formats whose shifts or accumulator bound break
-    /// SPEC section 3, naming the layer. Also returns the per-layer parameter saturation.
+    /// design.md section 3, naming the layer. Also returns the per-layer parameter saturation.
     pub fn from_float(
         weights: &FloatWeights,
         formats: Formats,

@@ -1,6 +1,6 @@
-//! Trained float weights and the float32 reference inference (SPEC section 2).
+//! Trained float weights and the float32 reference inference (design.md section 2).
 //!
-//! The reference follows the network of seed 004 section III-B literally: input = pixel / 256
+//! The reference follows the network of Fast Reactive Grasping section III-B literally: input = pixel / 256
 //! (the same scaling the fixed-point input uses, `f_in = 8`), 3x3 convolutions with zero padding
 //! 1 and bias, ReLU after conv1-conv4, 2x2/2 max pooling, nearest x2 upsampling and a logit from
 //! conv5 whose sigmoid is thresholded at 0.5 (i.e. logit > 0).

@@ -1,4 +1,4 @@
-//! The golden integer model: exactly the arithmetic of SPEC section 3, which is what the FPGA,
+//! The golden integer model: exactly the arithmetic of design.md section 3, which is what the FPGA,
 //! the simulator and the microcontroller reference compute (CMSIS-NN legacy q7 convention).
 //!
 //! ```text
@@ -152,7 +152,7 @@ struct Feature<'a> {
 /// `data[((p * (h + 2) + y) * pw + x) * 2 + j]` is feature `2p + j` at padded position `(y, x)`.
 /// Rows have one zero pixel of padding on each side and more on the right up to a whole number
 /// of strips, so every tap of every strip reads inside the buffer and the padding supplies the
-/// zeros of SPEC section 3.
+/// zeros of design.md section 3.
 struct PairedInput {
     data: Vec<i16>,
     h: usize,
@@ -285,7 +285,7 @@ fn plane_portable(x: &PairedInput, f: &Feature, plane: &mut [i32]) {
 
 /// pmaddwd multiplies i16 pairs and adds both products into one i32 lane. Each product fits an
 /// i16 (|w| <= 128, x <= 255), so the lane is exact, and the record's accumulator bound
-/// (< 2^31) keeps every i32 sum exact: the results are those of SPEC section 3 bit for bit.
+/// (< 2^31) keeps every i32 sum exact: the results are those of design.md section 3 bit for bit.
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use std::arch::x86_64::*;
@@ -455,7 +455,7 @@ mod tests {
     }
 
     /// Every kernel gives the same pre-activations on maps around the strip width, with
-    /// extreme weights, biases and shifts; and the plain loop of SPEC section 3 agrees on a
+    /// extreme weights, biases and shifts; and the plain loop of design.md section 3 agrees on a
     /// sample of pixels.
     #[test]
     fn kernels_agree() {

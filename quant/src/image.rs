@@ -1,4 +1,4 @@
-//! Finger-camera images and masks as PNG files (88x72, RGB or RGBA; seed 004 section III-A).
+//! Finger-camera images and masks as PNG files (88x72, RGB or RGBA; Fast Reactive Grasping section III-A).
 //!
 //! Images of any other size are refused with their size in the message; scaling happens only
 //! when the caller asks for it explicitly ([`Resize::Nearest`] or [`Resize::Bilinear`]).

@@ -1,6 +1,6 @@
-//! `quant`: the in-hand segmentation network of seed 004 (section III-B) in float and in 8-bit
+//! `quant`: the in-hand segmentation network of Fast Reactive Grasping (section III-B) in float and in 8-bit
 //! dynamic fixed point, the quantizer that maps one to the other, and the weight formats that
-//! carry the result to the microcontroller (SPEC sections 2-4).
+//! carry the result to the microcontroller (design.md sections 2-4).
 //!
 //! - [`network`]: the fixed layer program and its workload.
 //! - [`float`]: trained float weights and the float32 reference inference.

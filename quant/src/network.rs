@@ -1,5 +1,5 @@
-//! The layer program of the in-hand segmentation network (seed 004, section III-B, Fig. 3 and
-//! Table I; SPEC section 2).
+//! The layer program of the in-hand segmentation network (Fast Reactive Grasping, section III-B, Fig. 3 and
+//! Table I; design.md section 2).
 //!
 //! The network is fixed: the FPGA's program control walks exactly this list, so it is data here
 //! rather than something a user configures. Everything else (record counts, workloads, the
@@ -23,7 +23,7 @@ pub const IMAGE_CHANNELS: usize = 3;
 pub const LANES: usize = 12;
 /// Kernel taps per lane (3x3).
 pub const TAPS: usize = 9;
-/// Bytes of one weight record (SPEC section 4).
+/// Bytes of one weight record (design.md section 4).
 pub const RECORD_BYTES: usize = 112;
 
 /// Height, width and channel count of a feature map.
@@ -193,12 +193,12 @@ const LAYERS: [Layer; 9] = [
     },
 ];
 
-/// The fixed encoder-decoder program of SPEC section 2.
+/// The fixed encoder-decoder program of design.md section 2.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Network;
 
 impl Network {
-    /// The network of seed 004.
+    /// The network of Fast Reactive Grasping.
     pub const fn inhand() -> Self {
         Network
     }

@@ -1,4 +1,4 @@
-//! The package: one file that carries a quantized network to the microcontroller (SPEC
+//! The package: one file that carries a quantized network to the microcontroller (design.md
 //! section 4; issue 2).
 //!
 //! It is a safetensors container with

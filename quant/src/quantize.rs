@@ -1,4 +1,4 @@
-//! The quantizer: dynamic fixed point after seed 004 section III-B and its reference [32]
+//! The quantizer: dynamic fixed point after Fast Reactive Grasping section III-B and its reference [32]
 //! (Ristretto): "we iteratively identify a proper fixed-point format for weights, activations
 //! and biases in each layer based on the respective minimum and maximum values and induced
 //! accuracy drop on the training dataset".
@@ -7,7 +7,7 @@
 //!    weights, biases and output activations.
 //! 2. **Initial formats.** Integer length `il = ceil(log2(max|x|))`, plus one sign bit for signed
 //!    tensors (weights, biases, the logit); fractional length `f = bits - il` (8 bits for
-//!    weights and activations, 16 for biases). The shifts of SPEC section 3 are then forced into
+//!    weights and activations, 16 for biases). The shifts of design.md section 3 are then forced into
 //!    range: `f_b` into `f_in + f_w - 15 ..= f_in + f_w`, `f_out` into
 //!    `f_in + f_w - 31 ..= f_in + f_w`.
 //! 3. **Refinement.** Layer by layer, in program order, for the weights, the bias and the output
@@ -17,7 +17,7 @@
 //!    candidate whose logits are closest to the float logits (mean squared error), then the
 //!    current format. Only the layers a change affects are re-run.
 //!
-//! Formats that cannot meet SPEC section 3 (shift ranges, |acc| < 2^31 proven from the
+//! Formats that cannot meet design.md section 3 (shift ranges, |acc| < 2^31 proven from the
 //! quantized weights for any u8 input) are never chosen; when no format of a layer meets them,
 //! quantization is refused with an error that names the layer.
 
@@ -242,7 +242,7 @@ struct Calibration<'a> {
 
 impl Calibration<'_> {
     /// Quantize with `formats` and run the golden model, re-using `base` outputs for the layers
-    /// before `first_layer`. `None` when the formats break SPEC section 3.
+    /// before `first_layer`. `None` when the formats break design.md section 3.
     fn evaluate(
         &self,
         formats: Formats,

@@ -1,4 +1,4 @@
-//! The 112-byte weight record and the 43-record stream of one inference (SPEC section 4; seed
+//! The 112-byte weight record and the 43-record stream of one inference (design.md section 4; seed
 //! 004 section III-C-1: "112 byte for a 3x3 kernel for one output feature and 12 input
 //! features").
 //!
@@ -72,7 +72,7 @@ impl WeightRecord {
     }
 
     /// The largest |acc| this record can reach for any u8 input (every tap at 255 with the
-    /// weight's sign), including the shifted bias and the rounding constant. SPEC section 3
+    /// weight's sign), including the shifted bias and the rounding constant. design.md section 3
     /// requires it below 2^31.
     pub fn accumulator_bound(&self) -> u64 {
         let taps: u64 = self
@@ -98,7 +98,7 @@ pub struct RecordStream {
 }
 
 impl RecordStream {
-    /// Wrap 43 records, checking every SPEC constraint (see [`RecordStream::check`]).
+    /// Wrap 43 records, checking every design constraint (see [`RecordStream::check`]).
     pub fn new(records: Vec<WeightRecord>) -> Result<Self> {
         let s = Self { records };
         s.check()?;
@@ -142,7 +142,7 @@ impl RecordStream {
     }
 
     /// Check count, shift ranges, zero weights beyond each layer's Cin and the i32 accumulator
-    /// bound of SPEC section 3.
+    /// bound of design.md section 3.
     pub fn check(&self) -> Result<()> {
         let net = Network::inhand();
         if self.records.len() != net.record_count() {

@@ -1,4 +1,4 @@
-//! The quantizer on small synthetic calibration sets: formats follow the ranges, the SPEC
+//! The quantizer on small synthetic calibration sets: formats follow the ranges, the design.md
 //! section 3 limits hold, and impossible layers are refused by name.
 
 use quant::fixed::{ConvFormat, Formats, QuantizedNetwork};

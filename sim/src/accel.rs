@@ -1,4 +1,4 @@
-//! The accelerator top level (seed 004 section III-C, Fig. 4; SPEC section 5): owns every unit
+//! The accelerator top level (Fast Reactive Grasping section III-C, Fig. 4; design.md section 5): owns every unit
 //! by value and advances them one clock cycle at a time.
 //!
 //! # One cycle

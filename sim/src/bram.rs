@@ -1,4 +1,4 @@
-//! Block-RAM banks (seed 004 section III-C-2, Fig. 4; SPEC section 5).
+//! Block-RAM banks (Fast Reactive Grasping section III-C-2, Fig. 4; design.md section 5).
 //!
 //! Seven banks: five camera banks of 3 planes (R, G, B of one fingertip camera) and two working
 //! banks of 12 planes, each plane `H x W` bytes (6,336 B, two RAMB36, at 88x72). A bank has one

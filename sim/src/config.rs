@@ -1,6 +1,6 @@
-//! Hardware configuration (issue 3 item 6; SPEC sections 5-7): everything the model does not
+//! Hardware configuration (issue 3 item 6; design.md sections 5-7): everything the model does not
 //! take from the network program. It is plain data, loadable from TOML with every field
-//! optional (missing fields keep the defaults of the paper's XC7A75T design, seed 004 section
+//! optional (missing fields keep the defaults of the paper's XC7A75T design, Fast Reactive Grasping section
 //! III-C). [`HwConfig::validate`] checks it against the device and the network and yields the
 //! derived [`Timing`] and [`Geometry`] the units are built from.
 //!
@@ -14,7 +14,7 @@ use crate::program::Program;
 
 /// Most planes a bank may hold (the width of the simulator's read-data bus arrays).
 pub const MAX_PLANES: usize = 16;
-/// Input channels carried by one 112-byte weight record (SPEC section 4).
+/// Input channels carried by one 112-byte weight record (design.md section 4).
 pub const RECORD_CHANNELS: usize = quant::network::LANES;
 /// Most pipeline cycles between the window register and the write (size of the in-flight ring).
 pub const MAX_PIPELINE: u32 = 63;
@@ -82,7 +82,7 @@ impl Default for ImageSize {
 /// 112 data bytes the FPGA's request is answered by `header_bytes` command slots (the record
 /// select), so a record takes `(header_bytes + 112) * ceil(byte_period_ns * f_clk)` cycles.
 /// Default: 740 ns, i.e. 37 cycles at 50 MHz, and one header slot: 113 x 37 = 4,181 cycles =
-/// 83.6 us per record, the IO time of SPEC section 5 (Table I's 0.0836 ms for conv1).
+/// 83.6 us per record, the IO time of design.md section 5 (Table I's 0.0836 ms for conv1).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LinkTiming {
@@ -100,7 +100,7 @@ impl Default for LinkTiming {
 }
 
 /// Latency in cycles of each named stage of the convolution pipeline, from the window register
-/// to the write into the working bank (seed 004 Fig. 5). Their sum is the pass's drain
+/// to the write into the working bank (Fast Reactive Grasping Fig. 5). Their sum is the pass's drain
 /// latency; the defaults add up to the 24 cycles that Table I implies (6,667 = 73 x 91 + 24).
 /// The split is this model's reading of a DSP48E1 design, the paper gives only the total.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -160,7 +160,7 @@ impl PipelineStages {
     }
 }
 
-/// Block-RAM organisation (seed 004 section III-C-2; SPEC section 5).
+/// Block-RAM organisation (Fast Reactive Grasping section III-C-2; design.md section 5).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BramGeometry {
@@ -201,7 +201,7 @@ impl Default for Device {
     }
 }
 
-/// Activity-based energy model (SPEC section 6). Defaults come from
+/// Activity-based energy model (design.md section 6). Defaults come from
 /// [`crate::energy::calibrate`] on the reference run; see that module for the derivation.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -224,7 +224,7 @@ impl Default for EnergyCoefficients {
     }
 }
 
-/// The microcontroller estimate model (SPEC section 7): Cortex-M7 cycles per operation.
+/// The microcontroller estimate model (design.md section 7): Cortex-M7 cycles per operation.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct McuModel {

@@ -1,5 +1,5 @@
-//! Program control (seed 004 section III-C and Fig. 4: "enables and parametrizes the processing
-//! units and manages memory and interface accesses"; SPEC section 5): a state machine that
+//! Program control (Fast Reactive Grasping section III-C and Fig. 4: "enables and parametrizes the processing
+//! units and manages memory and interface accesses"; design.md section 5): a state machine that
 //! walks the fixed layer program.
 //!
 //! - A convolution layer is one pass per output feature. Before each pass the control waits in

@@ -1,4 +1,4 @@
-//! The convolution unit (seed 004 section III-C-1, Fig. 5; SPEC sections 3 and 5): 12 lanes x
+//! The convolution unit (Fast Reactive Grasping section III-C-1, Fig. 5; design.md sections 3 and 5): 12 lanes x
 //! 9 taps = 108 DSP48E1, one output pixel of one output feature per cycle. One pass computes
 //! one output feature over the whole map with the active weight record.
 //!
@@ -314,7 +314,7 @@ impl ConvUnit {
         out.dsp_valid = self.ring[at(self.off.multiply)].valid;
         // The stages also operate on the slots that hold no value (stale sums of earlier
         // items and passes), so these adds wrap: only a valid item's sum is bounded by the
-        // record check (SPEC section 3), and for it wrapping and exact addition agree.
+        // record check (design.md section 3), and for it wrapping and exact addition agree.
         let bias = &mut self.ring[at(self.off.bias)].acc;
         *bias = bias.wrapping_add(wt.bias_term);
         let round = &mut self.ring[at(self.off.round)].acc;

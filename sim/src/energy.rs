@@ -1,4 +1,4 @@
-//! Activity-based energy (SPEC section 6; seed 004 section IV-A: 0.244 W total, 0.101 W static,
+//! Activity-based energy (design.md section 6; Fast Reactive Grasping section IV-A: 0.244 W total, 0.101 W static,
 //! 0.143 W dynamic, RAM 29 % and DSP 31 % of the dynamic power, 14.7 GOP/J, 1.33 mJ).
 //!
 //! `E = static_w x t + dsp_pj x DSP operations + bram_pj x BRAM byte accesses
@@ -47,7 +47,7 @@ pub struct CalibrationTargets {
     pub link_share: f64,
 }
 
-/// Seed 004's figures, plus this model's 1 % link share.
+/// the paper's figures, plus this model's 1 % link share.
 pub const REFERENCE_TARGETS: CalibrationTargets = CalibrationTargets {
     total_w: 0.244,
     static_w: 0.101,

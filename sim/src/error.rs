@@ -1,5 +1,5 @@
 //! The one error type of the simulator: configurations that do not fit the device or the
-//! network (SPEC section 5, issue 3 item 6) and inputs of the wrong shape. A broken simulator
+//! network (design.md section 5, issue 3 item 6) and inputs of the wrong shape. A broken simulator
 //! invariant is not an error but a panic that names the cycle and the address.
 
 use thiserror::Error;

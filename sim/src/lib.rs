@@ -1,6 +1,6 @@
-//! `sim`: cycle-accurate model of the in-hand accelerator of seed 004 (section III-C, Fig. 4 and
+//! `sim`: cycle-accurate model of the in-hand accelerator of Fast Reactive Grasping (section III-C, Fig. 4 and
 //! Fig. 5), bit-exact with `quant`'s golden model, with the timing, energy and microcontroller
-//! comparison of SPEC sections 5-7.
+//! comparison of design.md sections 5-7.
 //!
 //! - Units, each with private registered state and a `tick`: [`bram::BramBank`],
 //!   [`linebuf::LineBuffers`], [`conv::ConvUnit`], [`pool::PoolUnit`], [`pool::UpsampleUnit`],

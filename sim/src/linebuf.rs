@@ -1,4 +1,4 @@
-//! The per-lane 3-line buffers of the convolution unit (seed 004 section III-C-1, Fig. 5; SPEC
+//! The per-lane 3-line buffers of the convolution unit (Fast Reactive Grasping section III-C-1, Fig. 5; design.md
 //! section 5): each lane keeps the two previous rows of its input plane in two line FIFOs;
 //! every column entry shifts one pixel in from the lane's read bus, the FIFO outputs form the
 //! upper two rows of the new window column, and each FIFO passes its output on (the newest

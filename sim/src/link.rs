@@ -1,4 +1,4 @@
-//! The microcontroller link (seed 004 section III-C and Fig. 4; SPEC sections 4 and 5): the
+//! The microcontroller link (Fast Reactive Grasping section III-C and Fig. 4; design.md sections 4 and 5): the
 //! STM32H753 streams the 43 records of the selected object class over a parallel interface,
 //! one handshake slot per byte.
 //!

@@ -1,4 +1,4 @@
-//! The microcontroller reference as an estimate model (SPEC section 7; seed 004 section III-D
+//! The microcontroller reference as an estimate model (design.md section 7; Fast Reactive Grasping section III-D
 //! and Table I: Cortex-M7 at 400 MHz, C compiled with -Ofast, the same records and shifts).
 //!
 //! This is not a simulation of the processor: a two-term cost fit of the paper's measured
@@ -12,7 +12,7 @@ use crate::program::{Step, StepKind};
 
 /// How reports name this model.
 pub const ESTIMATE_LABEL: &str =
-    "MCU times are an estimate (SPEC section 7 cost model), not a simulation";
+    "MCU times are an estimate (design.md section 7 cost model), not a simulation";
 
 /// Estimated Cortex-M7 cycles for one layer.
 pub fn layer_cycles(m: &McuModel, step: &Step) -> f64 {

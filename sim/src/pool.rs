@@ -1,5 +1,5 @@
-//! The pooling and upsampling units (seed 004 section III-C-1: "2x2 filters", max pooling and
-//! nearest-neighbour upsampling; SPEC section 5).
+//! The pooling and upsampling units (Fast Reactive Grasping section III-C-1: "2x2 filters", max pooling and
+//! nearest-neighbour upsampling; design.md section 5).
 //!
 //! Both work on all planes of the map in parallel, one address of the read bank per cycle, and
 //! write every plane at once through the write bus. Their first read address is issued in the

@@ -1,4 +1,4 @@
-//! The layer program that the program control walks (seed 004 section III-C, Fig. 4; SPEC
+//! The layer program that the program control walks (Fast Reactive Grasping section III-C, Fig. 4; design.md
 //! sections 2 and 5): the nine layers of `quant::Network::inhand()` with their spatial sizes
 //! scaled to the configured image, the bank each layer reads and writes, and the records each
 //! convolution consumes.

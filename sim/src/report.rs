@@ -1,14 +1,14 @@
-//! The per-layer report (issue 3 item 7; SPEC sections 5-7): cycles, compute and IO-stall
+//! The per-layer report (issue 3 item 7; design.md sections 5-7): cycles, compute and IO-stall
 //! cycles, milliseconds, DSP utilisation, GOPS, BRAM traffic, energy, the microcontroller
 //! estimate and the speed-up, per layer and in total. It serialises to the `--json` shape of
 //! the issue (`{"layers": [...], "total": {...}}`, the total with `mop`, `mean_gops`,
 //! `power_w` and `gop_per_j` added, plus the conv-only figures and the power split).
 //!
-//! The workload is the true 15,225,408 multiplications (15.23 MOP). Seed 004's Table I prints
+//! The workload is the true 15,225,408 multiplications (15.23 MOP). the paper's Table I prints
 //! 2.05 MOP for conv3 and 16.77 MOP in total, but its own runtimes, OPS columns and 3.58 GOPS
-//! mean only agree with conv3 at 18x22 with 12 -> 12 features, i.e. 0.513 MOP (SPEC section 2).
+//! mean only agree with conv3 at 18x22 with 12 -> 12 features, i.e. 0.513 MOP (design.md section 2).
 //!
-//! Definitions, following seed 004 Table I:
+//! Definitions, following Fast Reactive Grasping Table I:
 //! - `gops` = multiplications / compute time (IO stalls excluded), so conv1 shows 1.283;
 //! - `dsp_utilisation` = Cin / lanes for a convolution (the share of DSPs enabled), 0 for
 //!   pooling and upsampling; in the total, DSP operations / (DSPs x cycles);

@@ -1,4 +1,4 @@
-//! Activity statistics of one inference (SPEC sections 5 and 6): raw per-layer counters, kept
+//! Activity statistics of one inference (design.md sections 5 and 6): raw per-layer counters, kept
 //! apart from the configuration and from the units' state. The cycle-by-cycle simulation and
 //! the event-level estimator both produce a [`Stats`], and must produce the same one; energy,
 //! GOPS and the report are computed from it ([`crate::report`]).
@@ -19,7 +19,7 @@ pub struct LayerStats {
     pub passes: u64,
     /// DSP48E1 operations (one per enabled DSP per pixel entering the multiply stage).
     pub dsp_ops: u64,
-    /// Multiplications the layer's workload needs (SPEC section 2).
+    /// Multiplications the layer's workload needs (design.md section 2).
     pub multiplications: u64,
     /// Bytes read from block RAM (one per plane per read bus use).
     pub bram_reads: u64,

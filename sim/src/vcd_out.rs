@@ -62,7 +62,7 @@ impl<W: Write> VcdObserver<W> {
     pub fn new(out: W, hw: &Validated) -> io::Result<Self> {
         let addr_bits = usize::BITS - (hw.geometry.plane_bytes - 1).leading_zeros();
         let mut w = vcd::Writer::new(out);
-        w.comment("in-hand CNN accelerator (seed 004 Fig. 4), cycle-accurate model `sim`")?;
+        w.comment("in-hand CNN accelerator (Fast Reactive Grasping Fig. 4), cycle-accurate model `sim`")?;
         w.timescale(1, TimescaleUnit::PS)?;
         w.add_module("inhand")?;
         let mut ids = Vec::with_capacity(SIGNALS.len());

@@ -1,5 +1,5 @@
-//! The double-buffered weight registers (seed 004 section III-C-1: "stored in a double
-//! buffered shift register"; SPEC sections 4 and 5): an active 112-byte register that drives
+//! The double-buffered weight registers (Fast Reactive Grasping section III-C-1: "stored in a double
+//! buffered shift register"; design.md sections 4 and 5): an active 112-byte register that drives
 //! the DSPs during a pass and a shadow register that the microcontroller link fills byte by
 //! byte meanwhile. A pass starts by swapping them; the shadow is then empty and the link may
 //! load the next record.

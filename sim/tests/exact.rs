@@ -1,4 +1,4 @@
-//! SPEC section 3: every layer of the cycle-by-cycle simulation equals the golden model, bit
+//! design.md section 3: every layer of the cycle-by-cycle simulation equals the golden model, bit
 //! for bit, on random record streams and images.
 
 mod common;

@@ -36,7 +36,7 @@ fn reference_report_matches_spec() {
     assert!((t.conv_ms - 4.2533).abs() < 5e-5);
     assert!((t.mean_gops - 3.580).abs() < 5e-4);
     assert!((t.mop - 15.225408).abs() < 1e-9);
-    // SPEC section 6.
+    // design.md section 6.
     assert!(close(t.power_w, 0.244, 1e-9), "{}", t.power_w);
     assert!(
         close(t.row.energy_mj, 1.333157, 1e-6),
@@ -48,7 +48,7 @@ fn reference_report_matches_spec() {
     assert!((t.gop_per_j - 14.67).abs() < 0.01, "{}", t.gop_per_j);
     let layer_sum: f64 = r.layers.iter().map(|l| l.energy_mj).sum();
     assert!(close(layer_sum, t.row.energy_mj, 1e-12));
-    // SPEC section 7: x247 whole, about x318 conv only.
+    // design.md section 7: x247 whole, about x318 conv only.
     assert!((t.row.speedup - 247.0).abs() < 1.0, "{}", t.row.speedup);
     assert!((t.conv_speedup - 318.0).abs() < 5.0, "{}", t.conv_speedup);
     assert!(

@@ -1,4 +1,4 @@
-//! SPEC section 5: the default configuration reproduces the per-layer cycle table.
+//! design.md section 5: the default configuration reproduces the per-layer cycle table.
 
 mod common;
 

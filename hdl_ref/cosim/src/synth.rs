@@ -1,7 +1,7 @@
 //! Synthesis of the reference design (issue 5 item 4): Yosys 0.23 `synth_xilinx -family xc7`
 //! on `hdl_ref/rtl/*.v` with top `accelerator`, and its cell counts against the XC7A75T
-//! (SPEC section 1: 180 DSP48E1, 105 RAMB36; 47,200 LUTs, 94,400 flip-flops) and against the
-//! paper (seed 004 section III-C: 108 DSP units) and SPEC section 5 (78 RAMB36 for the 39
+//! (design.md section 1: 180 DSP48E1, 105 RAMB36; 47,200 LUTs, 94,400 flip-flops) and against the
+//! paper (Fast Reactive Grasping section III-C: 108 DSP units) and design.md section 5 (78 RAMB36 for the 39
 //! planes of 6,336 B). The paper gives no LUT or flip-flop figures.
 //!
 //! A run takes about half a minute; its `stat` output is cached in
@@ -28,7 +28,7 @@ pub struct Device {
     pub ffs: u64,
 }
 
-/// The paper's part (SPEC section 1).
+/// The paper's part (design.md section 1).
 pub const XC7A75T: Device = Device {
     name: "XC7A75T-1CSG324C",
     dsp48e1: 180,
@@ -37,9 +37,9 @@ pub const XC7A75T: Device = Device {
     ffs: 94_400,
 };
 
-/// DSP48E1 of the convolution unit (seed 004: "108 DSP units", 12 lanes x 9 taps).
+/// DSP48E1 of the convolution unit (Fast Reactive Grasping: "108 DSP units", 12 lanes x 9 taps).
 pub const PAPER_DSP: u64 = 108;
-/// RAMB36 of the seven banks (SPEC section 5: 39 planes x 2).
+/// RAMB36 of the seven banks (design.md section 5: 39 planes x 2).
 pub const SPEC_RAMB36: u64 = 78;
 
 /// LUTs of a 7-series LUT-RAM or shift-register primitive.
@@ -142,7 +142,7 @@ impl SynthReport {
     pub fn table(&self, device: &Device) -> String {
         let pct = |u: u64, h: u64| 100.0 * u as f64 / h as f64;
         let mut s = format!(
-            "| resource | used | {} | use | paper / SPEC |\n|---|---|---|---|---|\n",
+            "| resource | used | {} | use | paper / design |\n|---|---|---|---|---|\n",
             device.name
         );
         let rows = [
@@ -156,7 +156,7 @@ impl SynthReport {
                 "RAMB36 (RAMB36E1 + RAMB18E1 / 2)",
                 self.ramb36_equivalent(),
                 device.ramb36,
-                format!("{SPEC_RAMB36} (SPEC section 5)"),
+                format!("{SPEC_RAMB36} (design.md section 5)"),
             ),
             ("LUT (logic + memory)", self.luts(), device.luts, "-".into()),
             ("FF", self.ffs(), device.ffs, "-".into()),

@@ -1,4 +1,4 @@
-//! Co-simulation of the Verilog reference design (issue 5 item 3; SPEC sections 3 and 5): for
+//! Co-simulation of the Verilog reference design (issue 5 item 3; design.md sections 3 and 5): for
 //! the shipped packages and for random record streams, images and link rates, the RTL under
 //! Verilator, `sim` and `quant`'s golden model agree bit for bit on every layer, and the RTL
 //! takes the simulator's cycles, stall cycles and passes on every layer. A deliberately
@@ -23,7 +23,7 @@ use quant::record::RecordStream;
 use quant::tensor::Tensor3;
 use sim::HwConfig;
 
-/// SPEC section 5's per-layer cycles of the reference inference (default link rate).
+/// design.md section 5's per-layer cycles of the reference inference (default link rate).
 const SPEC_CYCLES: [u64; 9] = [
     84_185, 80_004, 6_336, 1_584, 46_490, 1_584, 6_336, 40_002, 6_667,
 ];

@@ -1,5 +1,5 @@
 //! `inhand evaluate`: segmentation quality of float weights or a package on a labelled folder
-//! (pixel accuracy, IoU and Dice over all pixels, the figures of seed 004 section III-B), with
+//! (pixel accuracy, IoU and Dice over all pixels, the figures of Fast Reactive Grasping section III-B), with
 //! an optional contact sheet of images, true masks and predictions.
 
 use std::path::{Path, PathBuf};

@@ -37,7 +37,7 @@ enum Sub {
     },
     /// Segment one image with an object class of a flash image twice: on the simulated FPGA,
     /// its 43 records streamed by the MCU loader, and with the MCU reference (golden model,
-    /// SPEC section 7 time estimate); the masks must agree.
+    /// design.md section 7 time estimate); the masks must agree.
     Infer {
         file: PathBuf,
         /// The object class (default: the only one in the flash).

@@ -1,4 +1,4 @@
-//! `inhand validate`: the exact checks of SPEC section 3 on every image of a folder.
+//! `inhand validate`: the exact checks of design.md section 3 on every image of a folder.
 //!
 //! For each image the golden integer model must equal the float64 evaluation of the same
 //! quantized network, and the cycle-accurate simulator must equal the golden model, on every

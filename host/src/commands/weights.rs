@@ -1,7 +1,7 @@
 //! `inhand weights`: the shipped trained weights, made and reported by one command.
 //!
 //! `inhand weights build --out weights` (needs the `train` feature) does, for each object of
-//! seed 004 section III-B (ruler, power drill, pencil): render a dataset with the generator
+//! Fast Reactive Grasping section III-B (ruler, power drill, pencil): render a dataset with the generator
 //! (`inhand dataset`, 9/10 split), train the float network (`inhand train`), quantize it with
 //! the training split as calibration (`inhand quantize`), measure float32 and int8 on the
 //! held-out split (`inhand evaluate`), draw a contact sheet, keep the first test image as
@@ -54,7 +54,7 @@ pub struct BuildArgs {
     keep_data: Option<PathBuf>,
 }
 
-/// The paper's figures for an object (seed 004 section III-B): float accuracy and the change
+/// The paper's figures for an object (Fast Reactive Grasping section III-B): float accuracy and the change
 /// from quantization, in percent points.
 pub fn paper_figures(object: ObjectKind) -> Option<(f64, f64)> {
     match object {
@@ -136,7 +136,7 @@ pub fn report_markdown(reports: &[ObjectReport]) -> String {
          `*/report.json` files). Accuracy is pixel accuracy on the held-out tenth of the\n\
          object's generated dataset; float32 is the reference inference of `float.safetensors`,\n\
          int8 the golden fixed-point model of the package (bit-exact with the accelerator).\n\
-         The paper's figures (seed 004 section III-B) are on its own hand-labelled lab images,\n\
+         The paper's figures (Fast Reactive Grasping section III-B) are on its own hand-labelled lab images,\n\
          so they are a yardstick, not the same test.\n\n\
          | object | test images | float32 acc. | int8 acc. | change | float32 IoU | int8 IoU | int8 Dice | paper float | paper change |\n\
          |---|---|---|---|---|---|---|---|---|---|\n",

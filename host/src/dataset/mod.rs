@@ -1,6 +1,6 @@
 //! Synthetic finger-camera datasets: 88x72 RGB frames with exact binary masks.
 //!
-//! Seed 004 (section III-B) trained one weight set per object on 230-310 hand-labelled 88x72
+//! Fast Reactive Grasping (section III-B) trained one weight set per object on 230-310 hand-labelled 88x72
 //! images from the OV2640 fingertip cameras (section III-A); that data is not public, so this
 //! module renders look-alikes. What is modelled, and where the paper shows it:
 //!

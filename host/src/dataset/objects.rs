@@ -1,4 +1,4 @@
-//! The target objects (seed 004 section III-B: ruler, power drill, pencil), the things that
+//! The target objects (Fast Reactive Grasping section III-B: ruler, power drill, pencil), the things that
 //! cover them (the green silicone fingers of the hand, a human hand in handovers, the pencil
 //! cup) and the lab background (Fig. 6: a typical lab, a white paper sheet on one side).
 //!
@@ -464,7 +464,7 @@ impl PencilStyle {
 // ---------------------------------------------------------------------------------------------
 // Occluders (never the object)
 
-/// Green RTV silicone of the soft fingers (seed 004 section III-A: Shore A45, green).
+/// Green RTV silicone of the soft fingers (Fast Reactive Grasping section III-A: Shore A45, green).
 pub const SILICONE: Rgb = [0.30, 0.62, 0.32];
 
 /// Something in front of the object that is not the object.
@@ -664,7 +664,7 @@ impl Occluder {
 // Background
 
 /// A lab behind the object, 1-3 m away: wall, furniture blocks, lamps, cables, a table edge and
-/// (often) the white paper sheet of seed 004 Fig. 6 on one side. Drawn in image pixels
+/// (often) the white paper sheet of Fast Reactive Grasping Fig. 6 on one side. Drawn in image pixels
 /// (rotated by the camera roll about the image centre).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Background {

@@ -1,6 +1,6 @@
 //! Scene -> 88x72 RGB image and exact binary mask.
 //!
-//! The picture is made in three steps, each modelling part of seed 004's finger camera:
+//! The picture is made in three steps, each modelling part of the paper's finger camera:
 //!
 //! 1. **Optics.** The scene is split into depth layers (lab background, the object instances,
 //!    then each occluder far to near). Each layer is rasterised at 3x3 samples per pixel (fine

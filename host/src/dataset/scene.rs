@@ -11,7 +11,7 @@ use super::objects::{
 };
 use super::rng::Rng;
 
-/// Image size of the OV2640 window (seed 004 section III-A).
+/// Image size of the OV2640 window (Fast Reactive Grasping section III-A).
 pub const WIDTH: u32 = 88;
 pub const HEIGHT: u32 = 72;
 
@@ -34,7 +34,7 @@ impl Instance {
     }
 }
 
-/// A torn or partly transferred frame (seed 004 Fig. 8: "not all images were transferred
+/// A torn or partly transferred frame (Fast Reactive Grasping Fig. 8: "not all images were transferred
 /// correctly"). Applied to image and mask alike: it moves pixels, it does not blur them.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
@@ -232,7 +232,7 @@ impl Scene {
             ObjectKind::Pencil if present => {
                 let distance = rng.span(params.pencil_distance_mm);
                 if cup_wanted {
-                    // Several pencils standing in a cup (seed 004 Fig. 6 c: four types).
+                    // Several pencils standing in a cup (Fast Reactive Grasping Fig. 6 c: four types).
                     let (x, _) = spot(rng);
                     let lean = rng.range(-20.0, 20.0);
                     let rim_y = rng.range(0.35, 1.1) * HEIGHT as f32;

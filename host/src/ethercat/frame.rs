@@ -1,4 +1,4 @@
-//! EtherCAT frames on the wire (seed 004 section III-A: "a 100 Mbit real-time EtherCAT
+//! EtherCAT frames on the wire (Fast Reactive Grasping section III-A: "a 100 Mbit real-time EtherCAT
 //! connected to the processor allows communication with the robot's main control PC at a
 //! control frequency of 1000 Hz"; IEC 61158-4-12 framing).
 //!

@@ -1,4 +1,4 @@
-//! Bus load of in-hand processing against streaming the camera data (seed 004 section I and
+//! Bus load of in-hand processing against streaming the camera data (Fast Reactive Grasping section I and
 //! III-A: the in-hand FPGA exists to avoid "high bandwidth raw data streaming via the robot's
 //! real-time data bus").
 //!

@@ -1,5 +1,5 @@
-//! EtherCAT at 1 kHz between the hand's microcontroller and the robot's control PC (seed 004
-//! section III-A; SPEC sections 1 and 8): real frames ([`frame`]), the hand's process data
+//! EtherCAT at 1 kHz between the hand's microcontroller and the robot's control PC (Fast Reactive Grasping
+//! section III-A; design.md sections 1 and 8): real frames ([`frame`]), the hand's process data
 //! ([`pdo`]), the three parties of one cycle as units with a `tick`, and the bus-load
 //! comparison that motivates in-hand processing ([`load`]).
 //!

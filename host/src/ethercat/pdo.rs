@@ -1,4 +1,4 @@
-//! The hand's process data (seed 004 section III-A: the MCU reports the in-hand results to the
+//! The hand's process data (Fast Reactive Grasping section III-A: the MCU reports the in-hand results to the
 //! control PC at 1 kHz instead of streaming images).
 //!
 //! Inputs (hand -> PC, the LRD datagram), 70 bytes, little-endian:

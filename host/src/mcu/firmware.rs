@@ -1,4 +1,4 @@
-//! The microcontroller's cyclic firmware between the FPGA and the bus (seed 004 section III-A:
+//! The microcontroller's cyclic firmware between the FPGA and the bus (Fast Reactive Grasping section III-A:
 //! the STM32H753 "reports results to the robot's control PC over 100 Mbit/s EtherCAT at
 //! 1 kHz"): it keeps the latest result of every finger with its frame sequence number,
 //! capture time and latency, marks dropped frames and aborted inferences, applies the PC's

@@ -1,5 +1,5 @@
-//! The microcontroller's flash image (seed 004 section III-C: the STM32H753 "holds one weight
-//! set per object class" and streams it to the FPGA during every inference; SPEC sections 1
+//! The microcontroller's flash image (Fast Reactive Grasping section III-C: the STM32H753 "holds one weight
+//! set per object class" and streams it to the FPGA during every inference; design.md sections 1
 //! and 4): a header, an object table and one 43-record weight stream per object class, each
 //! stream with its CRC-32.
 //!

@@ -1,11 +1,11 @@
-//! The weight loader of the microcontroller firmware (seed 004 section III-C: the MCU streams
+//! The weight loader of the microcontroller firmware (Fast Reactive Grasping section III-C: the MCU streams
 //! the selected class's weights to the FPGA over the shared parallel interface during every
-//! inference; SPEC sections 4 and 5).
+//! inference; design.md sections 4 and 5).
 //!
 //! The robot selects the object class over the bus ([`Loader::select`]; an unknown id is
 //! refused and the previous selection kept). For every inference the loader is the
 //! [`sim::link::LinkFeed`] of the simulated accelerator: `sim`'s link asks it for each byte at
-//! the slot timing of SPEC section 5 (113 slots of 37 cycles per record), so the cycle counts
+//! the slot timing of design.md section 5 (113 slots of 37 cycles per record), so the cycle counts
 //! of an inference come out of this code path. Each record is checked as it completes: the
 //! FPGA's receiver computes the CRC-32 of the 112 bytes it sampled and compares it with the
 //! record's CRC-32 that the MCU computed from flash when the class was selected (the value

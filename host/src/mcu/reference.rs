@@ -1,4 +1,4 @@
-//! The microcontroller reference inference (seed 004 section III-D and Table I; SPEC section
+//! The microcontroller reference inference (Fast Reactive Grasping section III-D and Table I; design.md section
 //! 7): the Cortex-M7 runs the same 43 records with the same shifts in C, so its outputs are
 //! the golden model's ([`quant::golden`]), and its time is `sim`'s two-term cost model
 //! ([`sim::mcu`], coefficients in [`sim::config::McuModel`]). The time is an estimate, not a

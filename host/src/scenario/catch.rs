@@ -1,4 +1,4 @@
-//! Catching a falling ruler (seed 004 section IV-B-1, Fig. 6 a and Fig. 7): the ruler is
+//! Catching a falling ruler (Fast Reactive Grasping section IV-B-1, Fig. 6 a and Fig. 7): the ruler is
 //! dropped from a few millimetres above the cameras' view between thumb and index; the PC
 //! closes thumb and index as soon as the positive pixels of all fingers reach the threshold;
 //! the response time is `t = sqrt(2 d / g)` from the distance `d` the ruler fell until the
@@ -415,7 +415,7 @@ pub struct CatchSummary {
     pub system: SystemSummary,
 }
 
-/// The paper's figures (seed 004 section IV-B-1, Fig. 7).
+/// The paper's figures (Fast Reactive Grasping section IV-B-1, Fig. 7).
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct PaperCatch {
     pub median_ms: f64,

@@ -1,4 +1,4 @@
-//! Handover of the YCB power drill (seed 004 section IV-B-2, Fig. 6 b): a person holds the
+//! Handover of the YCB power drill (Fast Reactive Grasping section IV-B-2, Fig. 6 b): a person holds the
 //! drill out and moves it toward the open hand; when the drill is detected in a set number of
 //! consecutive camera periods the PC commands a power grasp (all three motors). The paper
 //! reports 9 of 10 handovers, the failure being "the object not being detected".

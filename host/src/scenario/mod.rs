@@ -1,4 +1,4 @@
-//! The paper's three experiments end to end (seed 004 section IV-B; SPEC section 8): `inhand
+//! The paper's three experiments end to end (Fast Reactive Grasping section IV-B; design.md section 8): `inhand
 //! scenario catch|handover|pencil`. Each trial builds the whole system ([`system`]) around the
 //! experiment's plants and scenes ([`catch`], [`handover`], [`pencil`]), segments every camera
 //! image with the selected package on the cycle-accurate accelerator, and reports what

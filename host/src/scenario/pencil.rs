@@ -1,4 +1,4 @@
-//! Grasping a pencil out of a cup (seed 004 section IV-B-3, Fig. 6 c and Fig. 8): with a
+//! Grasping a pencil out of a cup (Fast Reactive Grasping section IV-B-3, Fig. 6 c and Fig. 8): with a
 //! thumb-index pre-shape, the arm moves the hand linearly 20 cm across the cup; when the
 //! positive pixels of the thumb and index cameras pass the threshold, the arm halts and a
 //! thumb-index pinch closes with the other fingers open.

@@ -1,4 +1,4 @@
-//! The whole in-hand system in one time loop (seed 004 sections III-A and IV-B; SPEC section
+//! The whole in-hand system in one time loop (Fast Reactive Grasping sections III-A and IV-B; design.md section
 //! 8): cameras -> FPGA (with the MCU's weight link) -> MCU process data -> EtherCAT -> PC
 //! controller -> commands back over EtherCAT -> hand motors, with the experiment's plants and
 //! renderer behind a [`World`].

@@ -27,7 +27,7 @@ fn catch_trials_run_end_to_end_and_the_breakdown_adds_up() {
     assert_eq!(r.trials.len(), 3);
     for (t, log) in r.trials.iter().zip(&logs) {
         check_trigger_evidence(log, 150).unwrap();
-        // Every inference on the accelerator took the SPEC's 273,188 cycles (clean link).
+        // Every inference on the accelerator took the design's 273,188 cycles (clean link).
         assert!(
             log.results
                 .iter()

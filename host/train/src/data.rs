@@ -1,6 +1,6 @@
 //! The training set: the image/mask pairs of `DIR/train` and `DIR/test` as `inhand dataset
 //! --split` writes them (88x72 RGB PNG + binary `_mask.png`), turned into batches with the only
-//! augmentation of seed 004 section III-B: random horizontal and vertical flips.
+//! augmentation of Fast Reactive Grasping section III-B: random horizontal and vertical flips.
 
 use std::path::{Path, PathBuf};
 

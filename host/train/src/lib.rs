@@ -1,4 +1,4 @@
-//! Float32 training of the in-hand segmentation network on the CPU (seed 004 section III-B):
+//! Float32 training of the in-hand segmentation network on the CPU (Fast Reactive Grasping section III-B):
 //! Dice loss (the object covers a small part of each image, so a pixel-wise loss would learn
 //! "background"), horizontal and vertical flips as the only augmentation, the 9/10 split that
 //! `inhand dataset --split 0.9` writes, and Adam. Built on burn 0.22.1 with its pure-Rust `flex`
@@ -223,7 +223,7 @@ pub fn with_output_prior(weights: FloatWeights, fraction: f64) -> FloatWeights {
 }
 
 /// Soft Dice loss over a whole batch: `1 - (2 sum(p t) + 1) / (sum(p) + sum(t) + 1)`, with
-/// `p = sigmoid(logit)` (seed 004 section III-B).
+/// `p = sigmoid(logit)` (Fast Reactive Grasping section III-B).
 pub fn dice_loss(logits: Tensor<4>, masks: Tensor<4>) -> Tensor<1> {
     let p = sigmoid(logits);
     let inter = (p.clone() * masks.clone()).sum();

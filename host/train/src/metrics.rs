@@ -1,6 +1,6 @@
 //! Segmentation quality of float weights on a labelled split, measured with `quant`'s float32
 //! reference (the exact inference the shipped weights get): pixel accuracy, IoU and Dice of the
-//! object class over all pixels of the split (seed 004 section III-B reports pixel accuracy).
+//! object class over all pixels of the split (Fast Reactive Grasping section III-B reports pixel accuracy).
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};

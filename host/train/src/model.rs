@@ -1,4 +1,4 @@
-//! The SPEC section 2 network as a burn module (seed 004 Fig. 3): five 3x3 convolutions with zero
+//! The design.md section 2 network as a burn module (Fast Reactive Grasping Fig. 3): five 3x3 convolutions with zero
 //! padding 1 and bias, ReLU after conv1-conv4, two 2x2/2 max pools after conv2 and two nearest x2
 //! upsamplings before conv4; conv5 gives the logit. It converts to and from `quant`'s
 //! [`FloatWeights`] so training starts from, and ends in, the tensors `inhand quantize` reads.

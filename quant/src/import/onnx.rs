@@ -3,7 +3,7 @@
 //!
 //! # What is modelled
 //! The reader does not take the weights by name: it walks the graph from its single image input
-//! along the chain the network computes (SPEC section 2) and checks every step,
+//! along the chain the network computes (design.md section 2) and checks every step,
 //!
 //! ```text
 //! Conv -> Relu -> Conv -> Relu -> MaxPool -> MaxPool -> Conv -> Relu -> Resize|Upsample
