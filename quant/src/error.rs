@@ -12,6 +12,13 @@ pub enum QuantError {
         #[source]
         source: std::io::Error,
     },
+    /// A file larger than the reader's limit (a device such as `/dev/zero` counts as unbounded).
+    #[error("{}: larger than the {limit}-byte limit for {what}", path.display())]
+    TooLarge {
+        path: PathBuf,
+        what: &'static str,
+        limit: u64,
+    },
     /// A file that is truncated, corrupt or not of the expected container format.
     #[error("{}: not a valid {format} file: {detail}", path.display())]
     Corrupt {
