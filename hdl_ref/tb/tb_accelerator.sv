@@ -1,4 +1,4 @@
-// Test bench of the accelerator (issue 5 item 2; design.md section 5): loads an image and a weight
+// Test bench of the accelerator (design.md section 5): loads an image and a weight
 // stream from files, plays the microcontroller side of the link at the configured rate, runs
 // one whole inference, writes every layer's output and the per-layer cycle counts to files,
 // compares them with expected files and ends with one line: `PASS: ...` or `FAIL: ...`.
