@@ -1,7 +1,9 @@
-//! Simulated cycles per wall-clock second for one whole inference on one core (issue 3 item 8;
-//! target 50 M cycles/s, i.e. real time at 50 MHz). Criterion reports the throughput in
-//! elements per second, one element per simulated cycle. `batch_8_images` runs
-//! [`sim::simulate_batch`] on eight images over all cores and reports images per second.
+//! Simulated cycles per wall-clock second for one whole inference on one core (target 50 M
+//! cycles/s, i.e. real time at 50 MHz). Criterion reports the throughput in elements per
+//! second, one element per simulated cycle. `estimate_cycles` times the closed-form
+//! estimator on the same configuration, with the same throughput unit, so the two medians
+//! compare directly. `batch_8_images` runs [`sim::simulate_batch`] on eight images over all
+//! cores and reports images per second.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use quant::tensor::Tensor3;
@@ -20,6 +22,10 @@ fn inference(c: &mut Criterion) {
     g.sample_size(20);
     g.bench_function("inference_cycles", |b| {
         b.iter(|| acc.run(&stream, &image).expect("runs").stats.cycles)
+    });
+    let hw = acc.hw().clone();
+    g.bench_function("estimate_cycles", |b| {
+        b.iter(|| sim::estimate_stats(std::hint::black_box(&hw)).cycles)
     });
     g.finish();
 }

@@ -35,6 +35,7 @@ use crate::config::{HwConfig, Validated};
 use crate::control::{PcIn, ProgramControl, Start};
 use crate::conv::{ConvIn, ConvOut, ConvUnit};
 use crate::error::{Result, SimError};
+use crate::kernel::Kernel;
 use crate::link::{LinkFeed, LinkIn, McuLink};
 use crate::observe::{Event, Observer, Probe};
 use crate::pool::{MapIn, MapOut, MapStart, PoolUnit, UpsampleUnit};
@@ -62,6 +63,7 @@ pub struct Accelerator {
     link: McuLink,
     pc: ProgramControl,
     cycle: u64,
+    kernel: Kernel,
 }
 
 impl Accelerator {
@@ -70,9 +72,19 @@ impl Accelerator {
         Ok(Self::from_validated(config.validate()?))
     }
 
+    /// The accelerator for a validated configuration, with the fastest [`Kernel`] the CPU has.
     pub fn from_validated(hw: Validated) -> Self {
-        let c = &hw.config;
-        let plane = hw.geometry.plane_bytes;
+        Self::with_kernel(hw, Kernel::detect())
+            .expect("a validated configuration builds every unit with a detected kernel")
+    }
+
+    /// The accelerator for a validated configuration, computing its inner operations in the
+    /// form `kernel` (refused when the CPU does not have it). Every form gives the same
+    /// outputs and cycles.
+    pub fn with_kernel(hw: Validated, kernel: Kernel) -> Result<Self> {
+        let kernel = kernel.check()?;
+        let c = hw.config();
+        let plane = hw.geometry().plane_bytes;
         let mut banks = Vec::with_capacity(c.bram.camera_banks + 2);
         for id in 0..c.bram.camera_banks {
             banks.push(BramBank::new(
@@ -80,7 +92,8 @@ impl Accelerator {
                 quant::network::IMAGE_CHANNELS,
                 plane,
                 c.lanes,
-            ));
+                kernel,
+            )?);
         }
         for i in 0..2 {
             banks.push(BramBank::new(
@@ -88,20 +101,22 @@ impl Accelerator {
                 c.bram.working_planes,
                 plane,
                 c.lanes,
-            ));
+                kernel,
+            )?);
         }
         let width = c.image.width;
-        Self {
-            conv: ConvUnit::new(width, &c.pipeline),
+        Ok(Self {
+            conv: ConvUnit::new(width, &c.pipeline, kernel)?,
             pool: PoolUnit::new(width),
             up: UpsampleUnit::default(),
             weights: WeightRegs::default(),
-            link: McuLink::new(hw.timing.byte_cycles, hw.timing.header_slots),
-            pc: ProgramControl::new(hw.program.steps(), c.bram.camera_banks),
+            link: McuLink::new(hw.timing().byte_cycles, hw.timing().header_slots)?,
+            pc: ProgramControl::new(hw.program().steps(), c.bram.camera_banks)?,
             banks,
             cycle: 0,
+            kernel,
             hw,
-        }
+        })
     }
 
     /// The validated configuration.
@@ -109,9 +124,14 @@ impl Accelerator {
         &self.hw
     }
 
+    /// The form the inner operations are computed in.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+
     /// Image shape the camera banks hold.
     pub fn image_shape(&self) -> Shape {
-        self.hw.program.steps()[0].input
+        self.hw.program().steps()[0].input
     }
 
     /// Simulate one inference of `image` from camera bank 0.
@@ -120,7 +140,7 @@ impl Accelerator {
     }
 
     /// Simulate one inference of `image`, captured into camera bank `camera`, reporting to
-    /// `obs`.
+    /// `obs`: [`Accelerator::run_fed`] with the stream's bytes as the feed.
     pub fn run_observed<O: Observer>(
         &mut self,
         stream: &RecordStream,
@@ -128,20 +148,8 @@ impl Accelerator {
         camera: usize,
         obs: &mut O,
     ) -> Result<Simulation> {
-        let expected = self.image_shape();
-        if image.shape() != expected {
-            return Err(SimError::ImageShape {
-                got: image.shape(),
-                expected,
-            });
-        }
-        let banks = self.hw.config.bram.camera_banks;
-        if camera >= banks {
-            return Err(SimError::Camera { camera, banks });
-        }
-        self.reset(image, camera);
         let mut bytes = stream.to_bytes();
-        self.simulate(obs, bytes.as_mut_slice())
+        self.run_fed(&mut bytes[..], image, camera, obs)
     }
 
     /// Simulate one inference of `image` in camera bank `camera` with the link's bytes coming
@@ -162,34 +170,34 @@ impl Accelerator {
                 expected,
             });
         }
-        let banks = self.hw.config.bram.camera_banks;
+        let banks = self.hw.config().bram.camera_banks;
         if camera >= banks {
             return Err(SimError::Camera { camera, banks });
         }
-        self.reset(image, camera);
+        self.reset(image, camera)?;
         self.simulate(obs, feed)
     }
 
-    fn reset(&mut self, image: &Tensor3<u8>, camera: usize) {
+    fn reset(&mut self, image: &Tensor3<u8>, camera: usize) -> Result<()> {
         for p in 0..image.shape().c {
-            self.banks[camera].load_plane(p, image.plane(p));
+            self.banks[camera].load_plane(p, image.plane(p))?;
         }
-        let width = self.hw.config.image.width;
-        let c = &self.hw.config;
-        self.conv = ConvUnit::new(width, &c.pipeline);
-        self.pool = PoolUnit::new(width);
+        let c = self.hw.config();
+        self.conv = ConvUnit::new(c.image.width, &c.pipeline, self.kernel)?;
+        self.pool = PoolUnit::new(c.image.width);
         self.up = UpsampleUnit::default();
         self.weights = WeightRegs::default();
-        self.link.load(self.hw.program.records());
+        self.link.load(self.hw.program().records())?;
         self.pc.reset(camera);
         self.cycle = 0;
+        Ok(())
     }
 
     fn new_stats(&self) -> Stats {
         Stats {
             layers: self
                 .hw
-                .program
+                .program()
                 .steps()
                 .iter()
                 .map(|s| LayerStats {
@@ -204,33 +212,29 @@ impl Accelerator {
     }
 
     /// Read a finished layer's output back from its bank.
-    fn snapshot(&self, step: usize) -> Fmap {
-        let s = &self.hw.program.steps()[step];
+    fn snapshot(&self, step: usize) -> Result<Fmap> {
+        let s = &self.hw.program().steps()[step];
         let bank = &self.banks[self.pc.dest_bank(s)];
-        let n = s.output.plane();
-        let mut data = vec![0; s.output.len()];
-        bank.read_planes(s.output.c, n, &mut data);
-        debug_assert_eq!(data.len(), s.output.len());
-        match s.kind {
+        let data = bank.read_planes(s.output.c, s.output.plane())?;
+        Ok(match s.kind {
             StepKind::Conv { relu: false } => Fmap::I8(Tensor3::from_vec(
                 s.output,
                 data.into_iter().map(|b| b as i8).collect(),
             )),
             _ => Fmap::U8(Tensor3::from_vec(s.output, data)),
-        }
+        })
     }
 
-    /// The cycle loop, in the AVX2 build when the CPU has it.
+    /// The cycle loop, in the build the kernel selects.
     fn simulate<O: Observer, F: LinkFeed + ?Sized>(
         &mut self,
         obs: &mut O,
         feed: &mut F,
     ) -> Result<Simulation> {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("popcnt")
-        {
-            // SAFETY: the CPU supports AVX2 and POPCNT, checked just above.
+        if self.kernel == Kernel::Avx2 {
+            // SAFETY: the accelerator only holds the AVX2 kernel when the CPU has AVX2 and
+            // POPCNT (`Kernel::check` in `with_kernel`).
             return unsafe { self.simulate_avx2(obs, feed) };
         }
         self.cycles(obs, feed)
@@ -240,7 +244,7 @@ impl Accelerator {
     /// the 108 multiplications and a popcount for the plane counts.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,popcnt")]
-    unsafe fn simulate_avx2<O: Observer, F: LinkFeed + ?Sized>(
+    fn simulate_avx2<O: Observer, F: LinkFeed + ?Sized>(
         &mut self,
         obs: &mut O,
         feed: &mut F,
@@ -421,7 +425,7 @@ impl Accelerator {
             }
             if ctl.layer_done {
                 obs.event(cycle, Event::LayerEnd { layer: step });
-                outputs.push(self.snapshot(step));
+                outputs.push(self.snapshot(step)?);
             }
             if O::CYCLES {
                 let none = ReadReq::NONE;

@@ -16,9 +16,18 @@
 //!
 //! Port limits are checked every cycle. Asking a bank for more read buses than it has, reading
 //! one plane twice, a second write in a cycle, an address beyond the plane or a read of the
-//! address being written is a simulator bug: it panics with the cycle, bank and address.
+//! address being written is a simulator bug: [`BramBank::tick`] panics with the cycle, bank
+//! and address. What a caller hands the bank outside the timed inference (its size, a frame
+//! to load, a read-back) is checked and refused with an error instead.
 
 use crate::config::MAX_PLANES;
+use crate::error::{Result, SimError};
+use crate::kernel::Kernel;
+
+/// Most bytes of one plane: the largest image the configuration accepts
+/// ([`crate::config::limits::MAX_IMAGE_SIDE`] squared).
+pub const MAX_PLANE_BYTES: usize =
+    crate::config::limits::MAX_IMAGE_SIDE * crate::config::limits::MAX_IMAGE_SIDE;
 
 /// A read on bank `bank`'s read buses: one address, one bus per plane in `planes` (none when
 /// `planes` is 0).
@@ -97,32 +106,42 @@ fn byte_mask(planes: u16) -> u128 {
     BYTES[(planes & 0xff) as usize] as u128 | (BYTES[(planes >> 8) as usize] as u128) << 64
 }
 
-/// Bytes of `planes` from `new` into `cell`, the others kept: one 16-byte operation on x86-64
-/// (SSE2), so the unit reading `cell` next (a bank's `dout`) loads what one 16-byte store
-/// wrote.
+/// Bytes of `planes` from `new` into `cell`, the others kept. With a vector kernel on x86-64
+/// this is one 16-byte SSE2 operation, so the unit reading `cell` next (a bank's `dout`) loads
+/// what one 16-byte store wrote; [`merge_plain`] is the reference.
 #[inline(always)]
-fn merge(cell: &mut [u8; MAX_PLANES], new: &[u8; MAX_PLANES], planes: u16) {
-    let m = byte_mask(planes);
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{
-            __m128i, _mm_and_si128, _mm_andnot_si128, _mm_loadu_si128, _mm_or_si128,
-            _mm_storeu_si128,
-        };
-        // SAFETY: SSE2 is part of the x86-64 baseline; every load and store moves exactly the
-        // sixteen bytes of one array (unaligned), and the mask is a value bit-cast of a u128.
-        unsafe {
-            let m = std::mem::transmute::<u128, __m128i>(m);
-            let c = _mm_loadu_si128(cell.as_ptr().cast::<__m128i>());
-            let n = _mm_loadu_si128(new.as_ptr().cast::<__m128i>());
-            let v = _mm_or_si128(_mm_and_si128(m, n), _mm_andnot_si128(m, c));
-            _mm_storeu_si128(cell.as_mut_ptr().cast::<__m128i>(), v);
-        }
+pub fn merge(kernel: Kernel, cell: &mut [u8; MAX_PLANES], new: &[u8; MAX_PLANES], planes: u16) {
+    match kernel {
+        #[cfg(target_arch = "x86_64")]
+        Kernel::Sse2 | Kernel::Avx2 => merge_sse2(cell, new, planes),
+        _ => merge_plain(cell, new, planes),
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        let merged = (u128::from_le_bytes(*new) & m) | (u128::from_le_bytes(*cell) & !m);
-        *cell = merged.to_le_bytes();
+}
+
+/// [`merge`] in plain Rust.
+#[inline(always)]
+pub fn merge_plain(cell: &mut [u8; MAX_PLANES], new: &[u8; MAX_PLANES], planes: u16) {
+    let m = byte_mask(planes);
+    let merged = (u128::from_le_bytes(*new) & m) | (u128::from_le_bytes(*cell) & !m);
+    *cell = merged.to_le_bytes();
+}
+
+/// [`merge`] with SSE2 (in the x86-64 baseline, so always available there).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn merge_sse2(cell: &mut [u8; MAX_PLANES], new: &[u8; MAX_PLANES], planes: u16) {
+    use std::arch::x86_64::{
+        __m128i, _mm_and_si128, _mm_andnot_si128, _mm_loadu_si128, _mm_or_si128, _mm_storeu_si128,
+    };
+    let m = byte_mask(planes);
+    // SAFETY: SSE2 is part of the x86-64 baseline; every load and store moves exactly the
+    // sixteen bytes of one array (unaligned), and the mask is a value bit-cast of a u128.
+    unsafe {
+        let m = std::mem::transmute::<u128, __m128i>(m);
+        let c = _mm_loadu_si128(cell.as_ptr().cast::<__m128i>());
+        let n = _mm_loadu_si128(new.as_ptr().cast::<__m128i>());
+        let v = _mm_or_si128(_mm_and_si128(m, n), _mm_andnot_si128(m, c));
+        _mm_storeu_si128(cell.as_mut_ptr().cast::<__m128i>(), v);
     }
 }
 
@@ -137,20 +156,40 @@ pub struct BramBank {
     /// `mem[addr][plane]`: all planes of one address side by side.
     mem: Vec<[u8; MAX_PLANES]>,
     dout: [u8; MAX_PLANES],
+    kernel: Kernel,
 }
 
 impl BramBank {
-    /// A bank of `planes` planes of `plane_len` bytes with `read_buses` read buses.
-    pub fn new(id: usize, planes: usize, plane_len: usize, read_buses: usize) -> Self {
-        assert!(planes <= MAX_PLANES, "bank {id}: {planes} planes");
-        Self {
+    /// A bank of `planes` planes (at most [`MAX_PLANES`]) of `plane_len` bytes (at most
+    /// [`MAX_PLANE_BYTES`]) with `read_buses` read buses, merging with `kernel`.
+    pub fn new(
+        id: usize,
+        planes: usize,
+        plane_len: usize,
+        read_buses: usize,
+        kernel: Kernel,
+    ) -> Result<Self> {
+        let refuse = |detail: String| SimError::Unit {
+            unit: "block-RAM bank",
+            detail: format!("bank {id}: {detail}"),
+        };
+        if planes > MAX_PLANES {
+            return Err(refuse(format!("{planes} planes, at most {MAX_PLANES}")));
+        }
+        if plane_len > MAX_PLANE_BYTES {
+            return Err(refuse(format!(
+                "planes of {plane_len} B, at most {MAX_PLANE_BYTES}"
+            )));
+        }
+        Ok(Self {
             id,
             planes,
             all_planes: ((1u32 << planes) - 1) as u16,
-            read_buses: read_buses as u32,
+            read_buses: read_buses.min(MAX_PLANES) as u32,
             mem: vec![[0; MAX_PLANES]; plane_len],
             dout: [0; MAX_PLANES],
-        }
+            kernel: kernel.check()?,
+        })
     }
 
     /// The read data latched at the last clock edge, one byte per plane.
@@ -163,35 +202,51 @@ impl BramBank {
         self.planes
     }
 
-    /// One plane's contents.
-    pub fn plane(&self, p: usize) -> Vec<u8> {
-        assert!(p < self.planes, "bank {}: plane {p}", self.id);
-        self.mem.iter().map(|cell| cell[p]).collect()
+    fn refuse(&self, detail: String) -> SimError {
+        SimError::Unit {
+            unit: "block-RAM bank",
+            detail: format!(
+                "bank {} ({} planes of {} B): {detail}",
+                self.id,
+                self.planes,
+                self.mem.len()
+            ),
+        }
     }
 
-    /// The first `n` bytes of planes `0..planes` into `out` (plane after plane), outside the
-    /// timed inference.
-    pub fn read_planes(&self, planes: usize, n: usize, out: &mut [u8]) {
-        assert!(
-            planes <= self.planes && n <= self.mem.len(),
-            "bank {}",
-            self.id
-        );
+    /// One plane's contents.
+    pub fn plane(&self, p: usize) -> Result<Vec<u8>> {
+        if p >= self.planes {
+            return Err(self.refuse(format!("no plane {p}")));
+        }
+        Ok(self.mem.iter().map(|cell| cell[p]).collect())
+    }
+
+    /// The first `n` bytes of planes `0..planes`, plane after plane, outside the timed
+    /// inference.
+    pub fn read_planes(&self, planes: usize, n: usize) -> Result<Vec<u8>> {
+        if planes > self.planes || n > self.mem.len() {
+            return Err(self.refuse(format!("cannot read {n} B of {planes} planes")));
+        }
+        let mut out = vec![0; planes * n];
         for (a, cell) in self.mem[..n].iter().enumerate() {
             for (p, &v) in cell[..planes].iter().enumerate() {
                 out[p * n + a] = v;
             }
         }
+        Ok(out)
     }
 
     /// Fill plane `p` outside the timed inference (the camera interface writes a frame before
     /// the program control starts).
-    pub fn load_plane(&mut self, p: usize, data: &[u8]) {
-        assert_eq!(data.len(), self.mem.len(), "bank {}: plane size", self.id);
-        assert!(p < self.planes, "bank {}: plane {p}", self.id);
+    pub fn load_plane(&mut self, p: usize, data: &[u8]) -> Result<()> {
+        if p >= self.planes || data.len() != self.mem.len() {
+            return Err(self.refuse(format!("cannot load {} B into plane {p}", data.len())));
+        }
         for (cell, &v) in self.mem.iter_mut().zip(data) {
             cell[p] = v;
         }
+        Ok(())
     }
 
     /// One clock edge: latch the reads into `dout`, perform the write. `reads` and `writes`
@@ -226,10 +281,16 @@ impl BramBank {
             }
         }
         for r in reads {
-            merge(&mut self.dout, &self.mem[r.addr as usize], r.planes);
+            merge(
+                self.kernel,
+                &mut self.dout,
+                &self.mem[r.addr as usize],
+                r.planes,
+            );
         }
         if let Some(w) = writes.first() {
             merge(
+                self.kernel,
                 &mut self.mem[w.addr as usize],
                 &w.data.to_le_bytes(),
                 w.planes,
@@ -301,7 +362,7 @@ mod tests {
     use super::*;
 
     fn bank() -> BramBank {
-        BramBank::new(5, 12, 16, 12)
+        BramBank::new(5, 12, 16, 12, Kernel::Plain).unwrap()
     }
 
     #[test]
@@ -367,7 +428,7 @@ mod tests {
     #[test]
     #[should_panic(expected = "asked for 7 read buses at address 1, it has 6")]
     fn too_many_buses_panic() {
-        let mut b = BramBank::new(0, 12, 16, 6);
+        let mut b = BramBank::new(0, 12, 16, 6, Kernel::Plain).unwrap();
         b.tick(
             3,
             &[ReadReq {

@@ -1,8 +1,10 @@
-//! Hardware configuration (issue 3 item 6; design.md sections 5-7): everything the model does not
-//! take from the network program. It is plain data, loadable from TOML with every field
+//! Hardware configuration (design.md sections 5-7): everything the model does not take from the
+//! network program. It is plain data, loadable from TOML with every field
 //! optional (missing fields keep the defaults of the paper's XC7A75T design, Fast Reactive Grasping section
 //! III-C). [`HwConfig::validate`] checks it against the device and the network and yields the
-//! derived [`Timing`] and [`Geometry`] the units are built from.
+//! derived [`Timing`] and [`Geometry`] the units are built from, in a [`Validated`] that
+//! cannot be changed afterwards. Every field has a stated bound ([`limits`]); the error of a
+//! refused field names it and its bound.
 //!
 //! Config (this module), state (the units' registers) and statistics ([`crate::stats`]) are
 //! kept apart: a configuration is never mutated by a run.
@@ -23,9 +25,11 @@ pub const MAX_PIPELINE: u32 = 63;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct HwConfig {
-    /// FPGA clock in MHz (the paper's design closes timing at 50 MHz).
+    /// FPGA clock in MHz (the paper's design closes timing at 50 MHz); 1 to 500
+    /// ([`limits::MIN_CLOCK_MHZ`], [`limits::MAX_CLOCK_MHZ`]): it sets the cycles of a link slot.
     pub clock_mhz: f64,
-    /// Input lanes of the convolution unit; each lane has one read bus and `taps` DSP48E1.
+    /// Input lanes of the convolution unit; each lane has one read bus and `taps` DSP48E1. At
+    /// most 16 ([`limits::MAX_LANES`]).
     pub lanes: usize,
     /// Kernel taps per lane; the network is 3x3, so this must be 9.
     pub taps: usize,
@@ -57,11 +61,15 @@ impl Default for HwConfig {
 
 /// Camera image geometry: the network's spatial sizes follow from it (pool halves, upsample
 /// doubles), so both sides must be multiples of 4, and at least 8: the smallest map is then
-/// 2x2 and a layer's last write never hits the address the next layer reads first.
+/// 2x2 and a layer's last write never hits the address the next layer reads first. Each side
+/// is at most 512 ([`limits::MAX_IMAGE_SIDE`]): the image sets every pass's cycles and the
+/// banks' memory.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ImageSize {
+    /// Pixels per row, 8..=512, a multiple of 4.
     pub width: usize,
+    /// Rows, 8..=512, a multiple of 4.
     pub height: usize,
 }
 
@@ -86,7 +94,9 @@ impl Default for ImageSize {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LinkTiming {
+    /// Time of one byte slot, ns: positive, at most 10,000 ([`limits::MAX_BYTE_PERIOD_NS`]).
     pub byte_period_ns: f64,
+    /// Command slots before a record's data, at most 255 ([`limits::MAX_HEADER_BYTES`]).
     pub header_bytes: u32,
 }
 
@@ -103,6 +113,7 @@ impl Default for LinkTiming {
 /// to the write into the working bank (Fast Reactive Grasping Fig. 5). Their sum is the pass's drain
 /// latency; the defaults add up to the 24 cycles that Table I implies (6,667 = 73 x 91 + 24).
 /// The split is this model's reading of a DSP48E1 design, the paper gives only the total.
+/// Every stage takes at least one cycle, the sum at most [`MAX_PIPELINE`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PipelineStages {
@@ -164,11 +175,14 @@ impl PipelineStages {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BramGeometry {
-    /// Camera banks (one per fingertip camera), each with R, G and B planes.
+    /// Camera banks (one per fingertip camera), each with R, G and B planes; 1 to 16
+    /// ([`limits::MAX_CAMERA_BANKS`]).
     pub camera_banks: usize,
-    /// Planes of each of the two working banks.
+    /// Planes of each of the two working banks: at least the network's widest layer, at most
+    /// [`MAX_PLANES`].
     pub working_planes: usize,
-    /// Data bytes of one RAMB36 (36 kbit with parity, 32 kbit = 4,096 B of 8-bit data).
+    /// Data bytes of one RAMB36 (36 kbit with parity, 32 kbit = 4,096 B of 8-bit data); 1 to
+    /// 4,608 ([`limits::MAX_RAMB36_BYTES`], all 36 kbit).
     pub ramb36_bytes: usize,
 }
 
@@ -187,7 +201,9 @@ impl Default for BramGeometry {
 #[serde(default, deny_unknown_fields)]
 pub struct Device {
     pub name: String,
+    /// DSP48E1 slices, at most [`limits::MAX_DEVICE_BLOCKS`].
     pub dsp48: usize,
+    /// RAMB36 blocks, at most [`limits::MAX_DEVICE_BLOCKS`].
     pub ramb36: usize,
 }
 
@@ -203,6 +219,8 @@ impl Default for Device {
 
 /// Activity-based energy model (design.md section 6). Defaults come from
 /// [`crate::energy::calibrate`] on the reference run; see that module for the derivation.
+/// Every coefficient is finite and positive, the static power at most
+/// [`limits::MAX_STATIC_W`], the others at most [`limits::MAX_EVENT_PJ`].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EnergyCoefficients {
@@ -225,6 +243,7 @@ impl Default for EnergyCoefficients {
 }
 
 /// The microcontroller estimate model (design.md section 7): Cortex-M7 cycles per operation.
+/// The clock is 1 to 10,000 MHz, every cost positive and at most [`limits::MAX_MCU_CYCLES`].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct McuModel {
@@ -270,23 +289,98 @@ pub struct Geometry {
     pub ramb36_used: usize,
 }
 
-/// A configuration that passed [`HwConfig::validate`], with what follows from it.
+/// A configuration that passed [`HwConfig::validate`], with what follows from it. Its fields
+/// are private: a value of this type always holds a configuration inside every bound of
+/// [`limits`], so the units built from it never overflow, allocate beyond the bounds or run
+/// longer than the bounds allow.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Validated {
-    pub config: HwConfig,
-    pub timing: Timing,
-    pub geometry: Geometry,
-    pub program: Program,
+    config: HwConfig,
+    timing: Timing,
+    geometry: Geometry,
+    program: Program,
 }
 
 impl Validated {
+    /// The configuration as validated.
+    pub fn config(&self) -> &HwConfig {
+        &self.config
+    }
+
+    /// The cycle-level timing that follows from it.
+    pub fn timing(&self) -> &Timing {
+        &self.timing
+    }
+
+    /// The memory and datapath geometry that follows from it.
+    pub fn geometry(&self) -> &Geometry {
+        &self.geometry
+    }
+
+    /// The layer program at the configured image size.
+    pub fn program(&self) -> &Program {
+        &self.program
+    }
+
     /// Seconds per FPGA cycle.
     pub fn cycle_s(&self) -> f64 {
         1e-6 / self.config.clock_mhz
     }
 }
 
-fn invalid(field: &'static str, value: impl ToString, reason: &str) -> SimError {
+/// The bounds [`HwConfig::validate`] holds every field to. The fields that set the work of one
+/// run (clock, link timing, image size, banks) are bounded so that the slowest accepted
+/// configuration, every one of them at its maximum, still simulates one inference within
+/// seconds on one core; the others so that no derived quantity overflows or becomes infinite.
+pub mod limits {
+    /// Lowest FPGA clock, MHz (far slower clocks would overflow the VCD's picosecond times).
+    pub const MIN_CLOCK_MHZ: f64 = 1.0;
+    /// Highest FPGA clock, MHz.
+    pub const MAX_CLOCK_MHZ: f64 = 500.0;
+    /// Most convolution lanes: a lane reads one plane, a bank has at most 16 planes.
+    pub const MAX_LANES: usize = super::MAX_PLANES;
+    /// Smallest image side: the smallest map, after two poolings, is then 2x2, and no layer's
+    /// last write meets the next layer's first read.
+    pub const MIN_IMAGE_SIDE: usize = 8;
+    /// Largest image side, pixels.
+    pub const MAX_IMAGE_SIDE: usize = 512;
+    /// Longest link byte period, ns.
+    pub const MAX_BYTE_PERIOD_NS: f64 = 10_000.0;
+    /// Most command slots before a record's data bytes.
+    pub const MAX_HEADER_BYTES: u32 = 255;
+    /// Most cycles of one pipeline stage (the whole pipeline holds at most
+    /// [`super::MAX_PIPELINE`]).
+    pub const MAX_STAGE: u32 = super::MAX_PIPELINE;
+    /// Most camera banks.
+    pub const MAX_CAMERA_BANKS: usize = 16;
+    /// Most data bytes of one RAMB36 (36 kbit, parity bits used as data).
+    pub const MAX_RAMB36_BYTES: usize = 4_608;
+    /// Most DSP48E1 slices and most RAMB36 blocks of a device.
+    pub const MAX_DEVICE_BLOCKS: usize = 100_000;
+    /// Largest static power, W.
+    pub const MAX_STATIC_W: f64 = 1_000.0;
+    /// Largest energy of one DSP operation, BRAM byte, clock cycle or link slot, pJ.
+    pub const MAX_EVENT_PJ: f64 = 1e9;
+    /// Lowest and highest microcontroller clock, MHz.
+    pub const MIN_MCU_CLOCK_MHZ: f64 = 1.0;
+    pub const MAX_MCU_CLOCK_MHZ: f64 = 10_000.0;
+    /// Most microcontroller cycles per operation.
+    pub const MAX_MCU_CYCLES: f64 = 1e6;
+}
+
+/// `text` cut to at most `max` bytes at a character boundary, with "..." when cut.
+fn clip(text: &str, max: usize) -> String {
+    if text.len() <= max {
+        return text.to_string();
+    }
+    let mut end = max;
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    format!("{}...", &text[..end])
+}
+
+fn invalid(field: &'static str, value: impl ToString, reason: impl Into<String>) -> SimError {
     SimError::Invalid {
         field,
         value: value.to_string(),
@@ -294,10 +388,59 @@ fn invalid(field: &'static str, value: impl ToString, reason: &str) -> SimError 
     }
 }
 
+/// `value` must be finite and in `[lo, hi]` (`lo` excluded when `lo_open`).
+fn in_range(
+    field: &'static str,
+    value: f64,
+    lo: f64,
+    lo_open: bool,
+    hi: f64,
+    unit: &str,
+) -> Result<()> {
+    let above_lo = if lo_open { value > lo } else { value >= lo };
+    if value.is_finite() && above_lo && value <= hi {
+        return Ok(());
+    }
+    let bracket = if lo_open { "(" } else { "[" };
+    // Plain digits for ordinary values, an exponent for those that would print long.
+    let shown = if value.is_finite() && value != 0.0 && !(1e-6..1e15).contains(&value.abs()) {
+        format!("{value:e}")
+    } else {
+        value.to_string()
+    };
+    Err(invalid(
+        field,
+        shown,
+        format!("must be finite and in {bracket}{lo}, {hi}]{unit}"),
+    ))
+}
+
+/// `value` must be in `lo..=hi`.
+fn count_in(field: &'static str, value: usize, lo: usize, hi: usize) -> Result<()> {
+    if (lo..=hi).contains(&value) {
+        Ok(())
+    } else {
+        Err(invalid(field, value, format!("must be in {lo}..={hi}")))
+    }
+}
+
 impl HwConfig {
     /// Parse TOML; missing fields keep their defaults, unknown fields are refused.
     pub fn from_toml(text: &str) -> Result<Self> {
-        Ok(toml::from_str(text)?)
+        toml::from_str(text).map_err(|e| {
+            let at = e.span().map_or(0, |s| s.start).min(text.len());
+            let before = text.as_bytes()[..at].iter();
+            let line = 1 + before.clone().filter(|&&b| b == b'\n').count();
+            let column = 1 + before.rev().take_while(|&&b| b != b'\n').count();
+            let start = at - (column - 1);
+            let end = text[start..].find('\n').map_or(text.len(), |n| start + n);
+            SimError::Toml {
+                line,
+                column,
+                text: clip(text[start..end].trim_end(), 80),
+                message: clip(e.message().trim(), 120),
+            }
+        })
     }
 
     /// The configuration as TOML text.
@@ -305,11 +448,18 @@ impl HwConfig {
         toml::to_string(self).expect("a configuration always serialises")
     }
 
-    /// Check the configuration against the device and the network.
+    /// Check the configuration against the bounds of [`limits`], the device and the network,
+    /// with checked arithmetic throughout, and derive its timing and geometry.
     pub fn validate(&self) -> Result<Validated> {
-        if !(self.clock_mhz.is_finite() && self.clock_mhz > 0.0) {
-            return Err(invalid("clock_mhz", self.clock_mhz, "must be positive"));
-        }
+        use limits::*;
+        in_range(
+            "clock_mhz",
+            self.clock_mhz,
+            MIN_CLOCK_MHZ,
+            false,
+            MAX_CLOCK_MHZ,
+            " MHz",
+        )?;
         if self.taps != quant::network::TAPS {
             return Err(invalid(
                 "taps",
@@ -317,19 +467,21 @@ impl HwConfig {
                 "the network's kernels are 3x3, so a lane has 9 taps",
             ));
         }
-        if self.lanes == 0 {
-            return Err(invalid("lanes", self.lanes, "must be at least 1"));
-        }
+        count_in("lanes", self.lanes, 1, MAX_LANES)?;
         let (w, h) = (self.image.width, self.image.height);
-        if w < 8 || h < 8 || !w.is_multiple_of(4) || !h.is_multiple_of(4) {
+        count_in("image.width", w, MIN_IMAGE_SIDE, MAX_IMAGE_SIDE)?;
+        count_in("image.height", h, MIN_IMAGE_SIDE, MAX_IMAGE_SIDE)?;
+        if !w.is_multiple_of(4) || !h.is_multiple_of(4) {
             return Err(invalid(
                 "image",
                 format!("{w}x{h}"),
-                "width and height must be multiples of 4 (two 2x2 poolings) and at least 8 \
-                 (so no layer's last write meets the next layer's first read)",
+                "width and height must be multiples of 4 (two 2x2 poolings)",
             ));
         }
+        count_in("device.dsp48", self.device.dsp48, 0, MAX_DEVICE_BLOCKS)?;
+        count_in("device.ramb36", self.device.ramb36, 0, MAX_DEVICE_BLOCKS)?;
         let program = Program::new(w, h);
+        // lanes <= 16 and taps == 9: no overflow.
         let dsps = self.lanes * self.taps;
         if dsps > self.device.dsp48 {
             return Err(SimError::DspOverBudget {
@@ -366,16 +518,36 @@ impl HwConfig {
                 detail: format!("the simulator models at most {MAX_PLANES}"),
             });
         }
-        if self.bram.camera_banks == 0 {
-            return Err(invalid("bram.camera_banks", 0, "must be at least 1"));
-        }
-        if self.bram.ramb36_bytes == 0 {
-            return Err(invalid("bram.ramb36_bytes", 0, "must be positive"));
-        }
-        let plane_bytes = w * h;
+        count_in(
+            "bram.camera_banks",
+            self.bram.camera_banks,
+            1,
+            MAX_CAMERA_BANKS,
+        )?;
+        count_in(
+            "bram.ramb36_bytes",
+            self.bram.ramb36_bytes,
+            1,
+            MAX_RAMB36_BYTES,
+        )?;
+        // Sides <= 512, banks <= 16, planes <= 16: every product below fits a usize; the
+        // checked forms make that independent of the bounds.
+        let overflow = |field: &'static str, value: String| {
+            invalid(field, value, "the derived block-RAM size overflows")
+        };
+        let plane_bytes = w
+            .checked_mul(h)
+            .ok_or_else(|| overflow("image", format!("{w}x{h}")))?;
         let per_plane = plane_bytes.div_ceil(self.bram.ramb36_bytes);
-        let total_planes = self.bram.camera_banks * quant::network::IMAGE_CHANNELS + 2 * planes;
-        let ramb36 = total_planes * per_plane;
+        let total_planes = self
+            .bram
+            .camera_banks
+            .checked_mul(quant::network::IMAGE_CHANNELS)
+            .and_then(|c| c.checked_add(planes.checked_mul(2)?))
+            .ok_or_else(|| overflow("bram.camera_banks", self.bram.camera_banks.to_string()))?;
+        let ramb36 = total_planes
+            .checked_mul(per_plane)
+            .ok_or_else(|| overflow("bram.ramb36_bytes", self.bram.ramb36_bytes.to_string()))?;
         if ramb36 > self.device.ramb36 {
             return Err(SimError::BramOverBudget {
                 needed: ramb36,
@@ -387,48 +559,76 @@ impl HwConfig {
             });
         }
         let period = self.link.byte_period_ns;
-        if !(period.is_finite() && period > 0.0) {
-            return Err(invalid("link.byte_period_ns", period, "must be positive"));
-        }
-        // A handshake edge is seen on a clock edge: round the slot up to whole cycles (the
-        // small tolerance keeps an exact product such as 740 ns x 50 MHz = 37 at 37).
-        let exact = period * self.clock_mhz / 1000.0;
-        let byte_cycles = (exact - 1e-9).ceil().max(1.0);
-        if byte_cycles > u32::MAX as f64 {
-            return Err(invalid("link.byte_period_ns", period, "slot is too long"));
-        }
-        let byte_cycles = byte_cycles as u32;
-        let slots = self.link.header_bytes as u64 + quant::network::RECORD_BYTES as u64;
-        let latency = self.pipeline.latency();
-        if let Some((name, _)) = self.pipeline.named().iter().find(|(_, l)| *l == 0) {
+        in_range(
+            "link.byte_period_ns",
+            period,
+            0.0,
+            true,
+            MAX_BYTE_PERIOD_NS,
+            " ns",
+        )?;
+        if self.link.header_bytes > MAX_HEADER_BYTES {
             return Err(invalid(
-                "pipeline",
-                name,
-                "every stage takes at least one cycle",
+                "link.header_bytes",
+                self.link.header_bytes,
+                format!("must be in 0..={MAX_HEADER_BYTES}"),
             ));
         }
+        // A handshake edge is seen on a clock edge: round the slot up to whole cycles (the
+        // small tolerance keeps an exact product such as 740 ns x 50 MHz = 37 at 37). Both
+        // factors are bounded, so the slot is at most 10,000 ns x 500 MHz = 5,000 cycles.
+        let exact = period * self.clock_mhz / 1000.0;
+        let byte_cycles = (exact - 1e-9).ceil().max(1.0) as u32;
+        let slots = self.link.header_bytes as u64 + quant::network::RECORD_BYTES as u64;
+        for (name, stage) in self.pipeline.named() {
+            if stage == 0 || stage > MAX_STAGE {
+                return Err(SimError::Invalid {
+                    field: "pipeline",
+                    value: format!("{name} = {stage}"),
+                    reason: format!("every stage takes 1..={MAX_STAGE} cycles"),
+                });
+            }
+        }
+        // Eight stages of at most 63 cycles: the sum fits a u32.
+        let latency = self.pipeline.latency();
         if latency > MAX_PIPELINE {
             return Err(invalid(
                 "pipeline",
                 latency,
-                "total latency is above the 63 cycles the model holds in flight",
+                format!(
+                    "total latency is above the {MAX_PIPELINE} cycles the model holds in flight"
+                ),
             ));
         }
         let e = &self.energy;
+        in_range("energy.static_w", e.static_w, 0.0, true, MAX_STATIC_W, " W")?;
         for (field, v) in [
-            ("energy.static_w", e.static_w),
             ("energy.dsp_pj", e.dsp_pj),
             ("energy.bram_pj", e.bram_pj),
             ("energy.clock_pj", e.clock_pj),
             ("energy.link_pj", e.link_pj),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(invalid(field, v, "must be finite and non-negative"));
-            }
+            in_range(field, v, 0.0, true, MAX_EVENT_PJ, " pJ")?;
         }
         let m = &self.mcu;
-        if !(m.clock_mhz.is_finite() && m.clock_mhz > 0.0) {
-            return Err(invalid("mcu.clock_mhz", m.clock_mhz, "must be positive"));
+        in_range(
+            "mcu.clock_mhz",
+            m.clock_mhz,
+            MIN_MCU_CLOCK_MHZ,
+            false,
+            MAX_MCU_CLOCK_MHZ,
+            " MHz",
+        )?;
+        for (field, v) in [
+            ("mcu.cycles_per_mult", m.cycles_per_mult),
+            ("mcu.cycles_per_conv_output", m.cycles_per_conv_output),
+            ("mcu.cycles_per_pool_input", m.cycles_per_pool_input),
+            (
+                "mcu.cycles_per_upsample_output",
+                m.cycles_per_upsample_output,
+            ),
+        ] {
+            in_range(field, v, 0.0, true, MAX_MCU_CYCLES, " cycles")?;
         }
         Ok(Validated {
             config: self.clone(),

@@ -15,6 +15,7 @@
 //! boundaries whenever the shadow is free.
 
 use crate::conv::ConvStart;
+use crate::error::{Result, SimError};
 use crate::pool::MapStart;
 use crate::program::{Source, Step, StepKind};
 
@@ -87,22 +88,38 @@ pub struct ProgramControl {
 }
 
 impl ProgramControl {
-    pub fn new(steps: &[Step], camera_banks: usize) -> Self {
-        assert!(steps.len() <= u8::MAX as usize, "{} layers", steps.len());
-        assert!(
-            steps.iter().all(|s| s.passes() <= u8::MAX as usize),
-            "a layer of more than 255 passes"
-        );
-        assert!(
-            camera_banks + 2 <= u8::MAX as usize,
-            "{camera_banks} camera banks"
-        );
-        Self {
+    /// The control for a program of at most 255 layers of at most 255 passes each, with at
+    /// most 253 camera banks (layers, passes and banks are numbered with 8 bits).
+    pub fn new(steps: &[Step], camera_banks: usize) -> Result<Self> {
+        let limit = u8::MAX as usize;
+        let detail = if steps.len() > limit {
+            Some(format!("{} layers, at most {limit}", steps.len()))
+        } else if let Some(s) = steps.iter().find(|s| s.passes() > limit) {
+            Some(format!(
+                "{} has {} passes, at most {limit}",
+                s.name,
+                s.passes()
+            ))
+        } else if camera_banks > limit - 2 {
+            Some(format!(
+                "{camera_banks} camera banks, at most {}",
+                limit - 2
+            ))
+        } else {
+            None
+        };
+        if let Some(detail) = detail {
+            return Err(SimError::Unit {
+                unit: "program control",
+                detail,
+            });
+        }
+        Ok(Self {
             steps: steps.to_vec(),
             camera_bank: 0,
             first_work_bank: camera_banks,
             state: PcState::WaitShadow { step: 0, pass: 0 },
-        }
+        })
     }
 
     /// Reset to the start of the program, reading camera bank `camera`.

@@ -39,6 +39,8 @@
 
 use crate::bram::{ReadReq, WriteReq};
 use crate::config::{MAX_PLANES, PipelineStages};
+use crate::error::{Result, SimError};
+use crate::kernel::Kernel;
 use crate::linebuf::{Column, LANE_SLOTS, LineBuffers};
 use crate::weights::ActiveWeights;
 
@@ -49,7 +51,7 @@ const BROADCAST: u128 = u128::MAX / 0xff;
 
 /// A partial sum of the window: eight i32 lanes, lane `j` summing the products of lanes
 /// `2j` and `2j + 1` of every row it holds.
-type Partial = [i32; 8];
+pub type Partial = [i32; 8];
 
 /// Program control's command to start a pass.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -140,8 +142,8 @@ pub struct ConvUnit {
     lane_mask: [i16; LANE_SLOTS],
     clamp: (i32, i32),
     dsps: u32,
-    /// The CPU running the model has AVX2 (selects the form of [`window_sum`]).
-    avx2: bool,
+    /// The form of [`window_sum`] (one the CPU has: checked by [`ConvUnit::new`]).
+    kernel: Kernel,
     /// Cycle of the pass about to be processed, and its row / in-row position.
     t: u32,
     row: u32,
@@ -151,9 +153,33 @@ pub struct ConvUnit {
 }
 
 impl ConvUnit {
-    /// A unit for maps up to `max_width` wide with the given pipeline.
-    pub fn new(max_width: usize, stages: &PipelineStages) -> Self {
-        Self {
+    /// A unit for maps up to `max_width` wide (at most
+    /// [`crate::config::limits::MAX_IMAGE_SIDE`]) with the given pipeline (at most
+    /// [`crate::config::MAX_PIPELINE`] cycles) and window sums computed by `kernel`.
+    pub fn new(max_width: usize, stages: &PipelineStages, kernel: Kernel) -> Result<Self> {
+        let refuse = |detail: String| SimError::Unit {
+            unit: "convolution unit",
+            detail,
+        };
+        let max_side = crate::config::limits::MAX_IMAGE_SIDE;
+        if max_width > max_side {
+            return Err(refuse(format!(
+                "maps of {max_width} pixels per row, at most {max_side}"
+            )));
+        }
+        let stage_ok = stages
+            .named()
+            .iter()
+            .all(|&(_, l)| (1..=crate::config::MAX_PIPELINE).contains(&l));
+        if !stage_ok || stages.latency() > crate::config::MAX_PIPELINE {
+            return Err(refuse(format!(
+                "a pipeline of {} cycles; every stage takes at least 1, all at most {}",
+                stages.named().iter().map(|&(_, l)| l as u64).sum::<u64>(),
+                crate::config::MAX_PIPELINE
+            )));
+        }
+        let kernel = kernel.check()?;
+        Ok(Self {
             off: Offsets::new(stages),
             latency: stages.latency(),
             ring: [Item::default(); RING],
@@ -174,13 +200,13 @@ impl ConvUnit {
             lane_mask: [0; LANE_SLOTS],
             clamp: (0, 0),
             dsps: 0,
-            avx2: has_avx2(),
+            kernel,
             t: 0,
             row: 0,
             k: 0,
             stream_cycles: 0,
             pass_cycles: 0,
-        }
+        })
     }
 
     /// Cycles of one pass over an `h x w` map with pipeline latency `latency`.
@@ -280,7 +306,7 @@ impl ConvUnit {
                     }
                 }
                 let col = self.lines.entry(e as usize, pixels);
-                let window = window_sum(self.avx2, &mut self.part, col, &input.weights.cols);
+                let window = window_sum(self.kernel, &mut self.part, col, &input.weights.cols);
                 if r >= 1 && e >= 2 {
                     self.ring[slot] = Item {
                         acc: window,
@@ -359,53 +385,42 @@ impl ConvUnit {
     }
 }
 
-/// Whether the CPU has AVX2, for the 256-bit [`window_sum`].
-fn has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
+/// One column entry of the transposed window: multiplies the column with the three kernel
+/// columns (3 x 36 multiplications, lanes >= 12 are zero), shifts the partial sums `part` on
+/// and returns the window's sum, in the form `kernel` selects ([`window_sum_plain`] is the
+/// reference). The vector forms are multiply-add-pairs (`pmaddwd`): every i16 x i16 product
+/// here fits an i16 and a pair sum fits an i32, so the result is exact. The column is passed
+/// by value so that the line buffers' new column can stay in registers. `kernel` must be one
+/// the CPU has ([`Kernel::check`]).
+#[inline(always)]
+fn window_sum(kernel: Kernel, part: &mut [Partial; 2], col: Column, weights: &[Column; 3]) -> i32 {
+    match kernel {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: a unit only holds a kernel the CPU has (`ConvUnit::new` checks it).
+        Kernel::Avx2 => unsafe { window_sum_avx2(part, col, weights) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: SSE2 is part of the x86-64 baseline, so every CPU this runs on has it.
+        Kernel::Sse2 => unsafe { window_sum_sse2(part, col, weights) },
+        _ => window_sum_plain(part, col, weights),
     }
 }
 
-/// One column entry of the transposed window: multiplies the column with the three kernel
-/// columns (3 x 36 multiplications, lanes >= 12 are zero), shifts the partial sums `part` on
-/// and returns the window's sum, with AVX2 when `avx2` (the CPU has it), else with SSE2 (in the
-/// x86-64 baseline). The vector forms are multiply-add-pairs (`pmaddwd`): every i16 x i16
-/// product here fits an i16 and a pair sum fits an i32, so the result is exact. The column is
-/// passed by value so that the line buffers' new column can stay in registers.
+/// [`window_sum`] in plain Rust, with the same eight partial-sum lanes as the vector forms.
 #[inline(always)]
-fn window_sum(avx2: bool, part: &mut [Partial; 2], col: Column, weights: &[Column; 3]) -> i32 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if avx2 {
-            // SAFETY: `avx2` is only true when the CPU supports AVX2 (`has_avx2`).
-            unsafe { window_sum_avx2(part, col, weights) }
-        } else {
-            // SAFETY: SSE2 is part of the x86-64 baseline, so every CPU this runs on has it.
-            unsafe { window_sum_sse2(part, col, weights) }
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        let _ = avx2;
-        let [p0, p1, p2] = weights.map(|w| {
-            let mut p = [0; 8];
-            for (row, wrow) in col.iter().zip(&w) {
-                for (j, (&x, &k)) in row.iter().zip(wrow).enumerate() {
-                    p[j / 2] += x as i32 * k as i32;
-                }
+pub fn window_sum_plain(part: &mut [Partial; 2], col: Column, weights: &[Column; 3]) -> i32 {
+    let [p0, p1, p2] = weights.map(|w| {
+        let mut p = [0; 8];
+        for (row, wrow) in col.iter().zip(&w) {
+            for (j, (&x, &k)) in row.iter().zip(wrow).enumerate() {
+                p[j / 2] += x as i32 * k as i32;
             }
-            p
-        });
-        let window: i32 = part[1].iter().zip(&p2).map(|(a, b)| a + b).sum();
-        part[1] = std::array::from_fn(|j| part[0][j] + p1[j]);
-        part[0] = p0;
-        window
-    }
+        }
+        p
+    });
+    let window: i32 = part[1].iter().zip(&p2).map(|(a, b)| a + b).sum();
+    part[1] = std::array::from_fn(|j| part[0][j] + p1[j]);
+    part[0] = p0;
+    window
 }
 
 /// [`window_sum`] with SSE2: each row and partial sum as two halves of eight i16 / four i32
@@ -492,37 +507,51 @@ fn window_sum_avx2(part: &mut [Partial; 2], col: Column, weights: &[Column; 3]) 
 mod tests {
     use super::*;
 
-    /// Both vector forms of [`window_sum`] give the window's plain sum over three entries.
-    #[cfg(target_arch = "x86_64")]
-    #[test]
-    fn window_sums_are_exact() {
-        let mut s = 0x2545_f491_4f6c_dd1du64;
-        let mut next = move || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            s
-        };
-        let mut col = || -> Column {
-            std::array::from_fn(|_| std::array::from_fn(|_| (next() % 256) as i16))
-        };
-        let weights: [Column; 3] = std::array::from_fn(|_| col());
-        let cols = [col(), col(), col()];
-        let mut expected = 0i32;
-        for (kx, c) in cols.iter().enumerate() {
-            for (row, wrow) in c.iter().zip(&weights[kx]) {
-                expected += row
-                    .iter()
-                    .zip(wrow)
-                    .map(|(&x, &k)| x as i32 * (k - 128) as i32)
-                    .sum::<i32>();
+    use proptest::prelude::*;
+
+    fn column(pixels: bool) -> impl Strategy<Value = Column> {
+        let lo = if pixels { 0i16 } else { -128 };
+        let hi = if pixels { 255i16 } else { 127 };
+        prop::array::uniform3(prop::array::uniform16(lo..=hi)).prop_map(move |mut c| {
+            // Lanes 12.. are always zero in the unit (masked pixels, unused weights).
+            for row in &mut c {
+                row[quant::network::LANES..].fill(0);
             }
-        }
-        let weights = weights.map(|w| w.map(|row| row.map(|k| k - 128)));
-        for avx2 in [false, has_avx2()] {
-            let mut part = [[0; 8]; 2];
-            let sums = cols.map(|c| window_sum(avx2, &mut part, c, &weights));
-            assert_eq!(sums[2], expected, "avx2 {avx2}");
+            c
+        })
+    }
+
+    proptest! {
+        /// Every form of [`window_sum`] the CPU has gives the plain form's partial sums and the
+        /// window's direct sum, entry after entry.
+        #[test]
+        fn window_sum_forms_agree(
+            weights in prop::array::uniform3(column(false)),
+            cols in prop::collection::vec(column(true), 3..8),
+        ) {
+            let mut parts: Vec<(Kernel, [Partial; 2])> = Kernel::ALL
+                .iter()
+                .filter(|k| k.available())
+                .map(|&k| (k, [[0; 8]; 2]))
+                .collect();
+            for (e, &c) in cols.iter().enumerate() {
+                let mut plain_part = parts[0].1;
+                let want = window_sum_plain(&mut plain_part, c, &weights);
+                for (kernel, part) in &mut parts {
+                    let got = window_sum(*kernel, part, c, &weights);
+                    prop_assert_eq!(got, want, "{} at entry {}", kernel.name(), e);
+                    prop_assert_eq!(*part, plain_part, "{} partial sums", kernel.name());
+                }
+                if e >= 2 {
+                    let mut direct = 0i32;
+                    for (kx, col) in cols[e - 2..=e].iter().enumerate() {
+                        for (row, wrow) in col.iter().zip(&weights[kx]) {
+                            direct += row.iter().zip(wrow).map(|(&x, &k)| x as i32 * k as i32).sum::<i32>();
+                        }
+                    }
+                    prop_assert_eq!(want, direct);
+                }
+            }
         }
     }
 

@@ -20,8 +20,10 @@
 //!
 //! With these the reference inference gives exactly 1.33316 mJ, 0.244 W and, with the paper's
 //! definition `OPS_FPGA / P` = 3.580 GOPS / 0.244 W, 14.67 GOP/J. Every other number (per
-//! layer, other configurations) follows from activity. A test recomputes the calibration from
-//! the estimator's reference activity and compares it with these defaults.
+//! layer, other configurations) follows from activity. The tests (`sim/tests/energy.rs`)
+//! recompute the energy from the activity counters, check its linearity and the calibration on
+//! random configurations and targets, and compare the default configuration's energy per
+//! inference with the paper's 1.33 mJ, which the calibration does not target.
 
 use serde::Serialize;
 

@@ -1,6 +1,7 @@
-//! The one error type of the simulator: configurations that do not fit the device or the
-//! network (design.md section 5, issue 3 item 6) and inputs of the wrong shape. A broken simulator
-//! invariant is not an error but a panic that names the cycle and the address.
+//! The one error type of the simulator: configurations that do not fit the device, the network
+//! or the model's bounds (design.md section 5), inputs of the wrong shape and units built with
+//! values they cannot hold. A broken simulator invariant inside the cycle loop is not an error
+//! but a panic that names the cycle and the address.
 
 use thiserror::Error;
 
@@ -45,16 +46,24 @@ pub enum SimError {
     /// models.
     #[error("working banks have {planes} planes but {detail}")]
     WorkingPlanes { planes: usize, detail: String },
-    /// Any other configuration value out of its range.
+    /// Any other configuration value out of its range; `field` is its TOML path.
     #[error("invalid hardware configuration: {field} = {value}: {reason}")]
     Invalid {
         field: &'static str,
         value: String,
         reason: String,
     },
-    /// The TOML text does not parse into a configuration.
-    #[error("cannot parse hardware configuration: {0}")]
-    Toml(#[from] toml::de::Error),
+    /// The TOML text does not parse into a configuration: the parser's message (cut to 120
+    /// bytes) at a 1-based line and byte column, with that line's text (cut to 80 bytes).
+    #[error(
+        "cannot parse hardware configuration at line {line}, column {column} (`{text}`): {message}"
+    )]
+    Toml {
+        line: usize,
+        column: usize,
+        text: String,
+        message: String,
+    },
     /// The image does not match the configured camera geometry.
     #[error("image is {got} but the configuration expects {expected}")]
     ImageShape {
@@ -64,9 +73,18 @@ pub enum SimError {
     /// The camera bank index is beyond the configured number of camera banks.
     #[error("camera {camera} does not exist: the configuration has {banks} camera banks")]
     Camera { camera: usize, banks: usize },
-    /// The link feed aborted the inference on a record that failed its check.
-    #[error("inference aborted at cycle {cycle}: record {record} failed its integrity check")]
+    /// The link feed aborted the inference on a record: it failed the feed's integrity check,
+    /// or the feed does not hold it.
+    #[error(
+        "inference aborted at cycle {cycle}: the link feed refused record {record} (failed its integrity check or not in the stream)"
+    )]
     LinkAborted { record: usize, cycle: u64 },
+    /// A unit was asked to hold or take something it cannot.
+    #[error("{unit}: {detail}")]
+    Unit { unit: &'static str, detail: String },
+    /// The CPU cannot run the requested form of the inner operations.
+    #[error("the {} kernel needs CPU features this CPU does not have", kernel.name())]
+    KernelUnavailable { kernel: crate::kernel::Kernel },
 }
 
 /// Result with [`SimError`].

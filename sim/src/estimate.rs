@@ -1,7 +1,7 @@
-//! The event-level estimator (issue 3 item 7, `inhand estimate`): the same mechanics as the
-//! cycle-by-cycle model, stepped from event to event without pixel data. Its [`Stats`] must
-//! equal the simulation's for every valid configuration (the tests check this on random
-//! configurations), so its rules are the simulator's, stated once more:
+//! The event-level estimator (`inhand estimate`): the same mechanics as the cycle-by-cycle
+//! model, stepped from event to event without pixel data, in closed form per pass and per
+//! record. Its [`Stats`] must equal the simulation's for every valid configuration (the tests
+//! check this on random configurations), so its rules are the simulator's, stated once more:
 //!
 //! - record `i` is accepted by the link at cycle `a_i` and is in the shadow from `a_i + L`
 //!   (`L = (header + 112) x byte_cycles`); `a_0 = 0` (the shadow is empty at reset), and
@@ -10,8 +10,10 @@
 //!   first cycle after the previous pass or layer; the difference is IO stall. It lasts
 //!   `(H + 1)(W + 3) + latency` cycles;
 //! - a pooling layer lasts `H x W` cycles, an upsampling layer `2H x 2W`, with no gap;
-//! - a link slot completes at `a_i + (j + 1) x byte_cycles - 1` and counts for the layer
-//!   whose cycles contain it.
+//! - slot `j` of record `i` completes at `a_i + (j + 1) x byte_cycles - 1` and counts for the
+//!   layer whose cycles contain it. The slots of one record are an arithmetic sequence, so the
+//!   count a layer gets is a difference of two divisions ([`slots_before`]), not a loop over
+//!   the slots.
 
 use crate::config::Validated;
 use crate::conv::ConvUnit;
@@ -21,15 +23,15 @@ use crate::stats::{LayerStats, Stats};
 
 /// Activity of one inference from the event-level model.
 pub fn estimate_stats(hw: &Validated) -> Stats {
-    let l = hw.timing.record_cycles;
-    let b = hw.timing.byte_cycles as u64;
-    let slots = hw.timing.header_slots as u64 + quant::network::RECORD_BYTES as u64;
-    let records = hw.program.records();
+    let l = hw.timing().record_cycles;
+    let b = hw.timing().byte_cycles as u64;
+    let slots = hw.timing().header_slots as u64 + quant::network::RECORD_BYTES as u64;
+    let records = hw.program().records();
     let mut accept = vec![0u64; records];
     let mut next = 0usize;
     let mut free = 0u64;
-    let mut layers = Vec::with_capacity(hw.program.steps().len());
-    for s in hw.program.steps() {
+    let mut layers = Vec::with_capacity(hw.program().steps().len());
+    for s in hw.program().steps() {
         let mut ls = LayerStats {
             name: s.name,
             start_cycle: free,
@@ -39,7 +41,7 @@ pub fn estimate_stats(hw: &Validated) -> Stats {
         let (i, o) = (s.input, s.output);
         match s.kind {
             StepKind::Conv { .. } => {
-                let pass = ConvUnit::pass_cycles(i.h, i.w, hw.timing.pipeline_latency);
+                let pass = ConvUnit::pass_cycles(i.h, i.w, hw.timing().pipeline_latency);
                 for _ in 0..o.c {
                     let start = free.max(accept[next] + l);
                     ls.stall_cycles += start - free;
@@ -69,19 +71,28 @@ pub fn estimate_stats(hw: &Validated) -> Stats {
         layers.push(ls);
     }
     for &a in &accept {
-        for j in 0..slots {
-            let t = a + (j + 1) * b - 1;
-            let layer = layers
-                .iter_mut()
-                .find(|ls| t < ls.start_cycle + ls.cycles)
-                .expect("every record is delivered before the last pass that needs it");
-            layer.link_bytes += 1;
+        for ls in &mut layers {
+            let end = ls.start_cycle + ls.cycles;
+            ls.link_bytes +=
+                slots_before(a, b, slots, end) - slots_before(a, b, slots, ls.start_cycle);
         }
     }
     Stats {
         layers,
         cycles: free,
         records: records as u64,
+    }
+}
+
+/// How many of the `slots` slots of a record accepted at cycle `a`, each of `b` cycles, complete
+/// before cycle `t`: slot `j` completes at `a + (j + 1) b - 1`, so those with
+/// `j < (t - a - b + 1) / b`, rounded up.
+fn slots_before(a: u64, b: u64, slots: u64, t: u64) -> u64 {
+    let first = a + b - 1;
+    if t <= first {
+        0
+    } else {
+        (t - first).div_ceil(b).min(slots)
     }
 }
 

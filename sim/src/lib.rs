@@ -6,10 +6,14 @@
 //!   [`linebuf::LineBuffers`], [`conv::ConvUnit`], [`pool::PoolUnit`], [`pool::UpsampleUnit`],
 //!   [`weights::WeightRegs`], [`link::McuLink`], [`control::ProgramControl`]; the top level
 //!   [`Accelerator`] owns them and ticks them in the order its module documents.
-//! - [`HwConfig`] (TOML) -> [`HwConfig::validate`] -> [`config::Validated`]; refusals are
-//!   [`SimError`]s.
+//! - [`HwConfig`] (TOML) -> [`HwConfig::validate`] -> [`config::Validated`], which cannot
+//!   hold a value outside the bounds of [`config::limits`]; refusals are [`SimError`]s that
+//!   name the field and its bound.
 //! - [`Stats`] (activity counters) -> [`Report`] (cycles, ms, GOPS, energy, MCU estimate).
-//! - [`estimate()`]: the event-level model, equal in cycles to the simulation.
+//! - [`estimate()`]: the event-level model, closed-form per pass and record, equal in cycles
+//!   to the simulation.
+//! - [`Kernel`]: the plain or vector form of the inner operations
+//!   ([`Accelerator::with_kernel`]); all forms give the same results.
 //! - [`vcd_out::VcdObserver`] and [`trace::TraceObserver`]: waveforms and Chrome traces.
 //!
 //! # Use from a command line
@@ -42,6 +46,7 @@ pub mod conv;
 pub mod energy;
 pub mod error;
 pub mod estimate;
+pub mod kernel;
 pub mod linebuf;
 pub mod link;
 pub mod mcu;
@@ -58,6 +63,7 @@ pub use accel::{Accelerator, Simulation};
 pub use config::HwConfig;
 pub use error::{Result, SimError};
 pub use estimate::{estimate, estimate_stats};
+pub use kernel::Kernel;
 pub use observe::{Event, Observer, Probe};
 pub use report::Report;
 pub use stats::{LayerStats, Stats};

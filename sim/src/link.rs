@@ -16,8 +16,8 @@
 
 //!
 //! # External feeds (the microcontroller firmware model)
-//! The bytes come from a [`LinkFeed`]: a plain record stream (`[u8]`, every record accepted)
-//! or a firmware model that reads its flash, may corrupt bytes on the wire and checks each
+//! The bytes come from a [`LinkFeed`]: a plain record stream (`[u8]`, every record it holds
+//! whole accepted, any other aborted) or a firmware model that reads its flash, may corrupt bytes on the wire and checks each
 //! record as it arrives. At the strobe of a record's last byte the receiver asks the feed for
 //! a [`Verdict`]: on [`Verdict::Retransmit`] the last byte is not strobed, the link outputs
 //! `rejected` (the shadow register discards what it holds, so it never becomes full and no
@@ -25,6 +25,8 @@
 //! slot timing; on [`Verdict::Abort`] it outputs `aborted` and the inference stops.
 
 use quant::network::RECORD_BYTES;
+
+use crate::error::{Result, SimError};
 
 /// The receiver's decision on a record whose bytes have all arrived.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -45,16 +47,24 @@ pub trait LinkFeed {
     fn check(&mut self, record: u16, received: &[u8; RECORD_BYTES]) -> Verdict;
 }
 
-/// A whole record stream in memory: every byte arrives as sent, every record is accepted.
+/// A record stream in memory: every byte arrives as sent, and every record the slice holds
+/// whole is accepted. A record it does not hold (the slice is too short) is aborted, so the
+/// inference stops with [`SimError::LinkAborted`] naming it; its missing bytes read as 0.
 impl LinkFeed for [u8] {
     #[inline(always)]
     fn byte(&mut self, record: u16, index: u8) -> u8 {
-        self[record as usize * RECORD_BYTES + index as usize]
+        self.get(record as usize * RECORD_BYTES + index as usize)
+            .copied()
+            .unwrap_or(0)
     }
 
     #[inline(always)]
-    fn check(&mut self, _record: u16, _received: &[u8; RECORD_BYTES]) -> Verdict {
-        Verdict::Accept
+    fn check(&mut self, record: u16, _received: &[u8; RECORD_BYTES]) -> Verdict {
+        if (record as usize + 1) * RECORD_BYTES <= self.len() {
+            Verdict::Accept
+        } else {
+            Verdict::Abort
+        }
     }
 }
 
@@ -101,24 +111,38 @@ pub struct McuLink {
 }
 
 impl McuLink {
-    pub fn new(byte_cycles: u32, header_slots: u32) -> Self {
-        assert!(byte_cycles >= 1);
-        Self {
+    /// A link whose slots take `byte_cycles` (at least 1) FPGA cycles, with `header_slots`
+    /// command slots before each record's data.
+    pub fn new(byte_cycles: u32, header_slots: u32) -> Result<Self> {
+        if byte_cycles == 0 {
+            return Err(SimError::Unit {
+                unit: "link",
+                detail: "a byte slot of 0 cycles; it takes at least 1".into(),
+            });
+        }
+        Ok(Self {
             byte_cycles,
             header_slots,
             records: 0,
             next_record: 0,
             state: LinkState::Idle,
             received: [0; RECORD_BYTES],
-        }
+        })
     }
 
-    /// Prepare the link for an inference of `records` records and reset it.
-    pub fn load(&mut self, records: usize) {
-        assert!(records <= u16::MAX as usize, "too many records");
+    /// Prepare the link for an inference of `records` records (at most 65,535: records are
+    /// numbered with 16 bits) and reset it.
+    pub fn load(&mut self, records: usize) -> Result<()> {
+        if records > u16::MAX as usize {
+            return Err(SimError::Unit {
+                unit: "link",
+                detail: format!("{records} records, at most {}", u16::MAX),
+            });
+        }
         self.records = records;
         self.next_record = 0;
         self.state = LinkState::Idle;
+        Ok(())
     }
 
     /// A record transfer is in progress (registered).
@@ -206,9 +230,9 @@ mod tests {
 
     #[test]
     fn record_takes_113_slots() {
-        let mut link = McuLink::new(37, 1);
+        let mut link = McuLink::new(37, 1).unwrap();
         let stream = &mut [7u8; 2 * RECORD_BYTES][..];
-        link.load(2);
+        link.load(2).unwrap();
         let mut bytes = 0;
         let mut cycle = 0u64;
         let finished = loop {
@@ -260,9 +284,9 @@ mod tests {
 
     #[test]
     fn a_rejected_record_is_sent_again_and_an_abort_stops_the_link() {
-        let mut link = McuLink::new(37, 1);
+        let mut link = McuLink::new(37, 1).unwrap();
         let mut feed = Picky { checks: Vec::new() };
-        link.load(2);
+        link.load(2).unwrap();
         let mut strobed = 0;
         let mut events = Vec::new();
         for cycle in 0..3 * 4_181u64 {

@@ -53,7 +53,11 @@ impl Step {
     /// Multiplications of this layer.
     pub fn multiplications(&self) -> u64 {
         if self.is_conv() {
-            (self.output.len() * self.input.c * quant::network::TAPS) as u64
+            // Saturating: `Program::new` takes any size, so the product may not fit.
+            let o = self.output;
+            [o.h, o.w, self.input.c, quant::network::TAPS]
+                .iter()
+                .fold(o.c as u64, |acc, &x| acc.saturating_mul(x as u64))
         } else {
             0
         }

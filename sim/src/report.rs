@@ -1,7 +1,7 @@
-//! The per-layer report (issue 3 item 7; design.md sections 5-7): cycles, compute and IO-stall
+//! The per-layer report (design.md sections 5-7): cycles, compute and IO-stall
 //! cycles, milliseconds, DSP utilisation, GOPS, BRAM traffic, energy, the microcontroller
-//! estimate and the speed-up, per layer and in total. It serialises to the `--json` shape of
-//! the issue (`{"layers": [...], "total": {...}}`, the total with `mop`, `mean_gops`,
+//! estimate and the speed-up, per layer and in total. It serialises to the `--json` shape
+//! (`{"layers": [...], "total": {...}}`, the total with `mop`, `mean_gops`,
 //! `power_w` and `gop_per_j` added, plus the conv-only figures and the power split).
 //!
 //! The workload is the true 15,225,408 multiplications (15.23 MOP). the paper's Table I prints
@@ -81,10 +81,10 @@ fn ratio(a: f64, b: f64) -> f64 {
 impl Report {
     /// Build the report of `stats` under configuration `hw`.
     pub fn new(hw: &Validated, stats: &Stats) -> Self {
-        let cfg = &hw.config;
+        let cfg = &hw.config();
         let cs = hw.cycle_s();
         let ms = |c: u64| c as f64 * cs * 1e3;
-        let steps = hw.program.steps();
+        let steps = hw.program().steps();
         let mut layers = Vec::with_capacity(stats.layers.len());
         let mut conv_cycles = 0;
         let mut conv_mcu = 0.0;
@@ -107,7 +107,7 @@ impl Report {
         let time_s = t.cycles as f64 * cs;
         let util = ratio(
             t.dsp_ops as f64,
-            (hw.geometry.dsps as u64 * t.cycles) as f64,
+            hw.geometry().dsps as f64 * t.cycles as f64,
         );
         let mut total = row(hw, &t, util, mcu_total);
         total.speedup = ratio(mcu_total, total.ms);
@@ -167,7 +167,7 @@ impl Report {
 fn row(hw: &Validated, l: &LayerStats, util: f64, mcu_ms: f64) -> LayerRow {
     let cs = hw.cycle_s();
     let compute_s = l.compute_cycles() as f64 * cs;
-    let e = Energy::of(&hw.config.energy, l, cs);
+    let e = Energy::of(&hw.config().energy, l, cs);
     LayerRow {
         name: l.name.to_string(),
         cycles: l.cycles,

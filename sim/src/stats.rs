@@ -30,9 +30,9 @@ pub struct LayerStats {
 }
 
 impl LayerStats {
-    /// Cycles the layer's unit was working.
+    /// Cycles the layer's unit was working (0 for counters with more stall than cycles).
     pub fn compute_cycles(&self) -> u64 {
-        self.cycles - self.stall_cycles
+        self.cycles.saturating_sub(self.stall_cycles)
     }
 }
 
@@ -53,15 +53,16 @@ impl Stats {
             name: "total",
             ..Default::default()
         };
+        // Saturating: the counters are public data, not only a run's.
         for l in &self.layers {
-            t.cycles += l.cycles;
-            t.stall_cycles += l.stall_cycles;
-            t.passes += l.passes;
-            t.dsp_ops += l.dsp_ops;
-            t.multiplications += l.multiplications;
-            t.bram_reads += l.bram_reads;
-            t.bram_writes += l.bram_writes;
-            t.link_bytes += l.link_bytes;
+            t.cycles = t.cycles.saturating_add(l.cycles);
+            t.stall_cycles = t.stall_cycles.saturating_add(l.stall_cycles);
+            t.passes = t.passes.saturating_add(l.passes);
+            t.dsp_ops = t.dsp_ops.saturating_add(l.dsp_ops);
+            t.multiplications = t.multiplications.saturating_add(l.multiplications);
+            t.bram_reads = t.bram_reads.saturating_add(l.bram_reads);
+            t.bram_writes = t.bram_writes.saturating_add(l.bram_writes);
+            t.link_bytes = t.link_bytes.saturating_add(l.link_bytes);
         }
         t
     }

@@ -1,4 +1,4 @@
-//! Chrome trace JSON output (issue 3 item 7, `--trace`; opens in Perfetto and
+//! Chrome trace JSON output (`--trace`; opens in Perfetto and
 //! chrome://tracing): layers, convolution passes, record loads over the link and IO stalls as
 //! complete ("X") events on four tracks, with timestamps in simulated microseconds (cycle /
 //! clock MHz), not wall-clock time.
@@ -24,8 +24,8 @@ pub struct TraceObserver {
 impl TraceObserver {
     pub fn new(hw: &Validated) -> Self {
         Self {
-            names: hw.program.steps().iter().map(|s| s.name).collect(),
-            clock_mhz: hw.config.clock_mhz,
+            names: hw.program().steps().iter().map(|s| s.name).collect(),
+            clock_mhz: hw.config().clock_mhz,
             open: [None; 4],
             events: Vec::new(),
         }

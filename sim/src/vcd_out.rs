@@ -1,4 +1,4 @@
-//! VCD waveform output (issue 3 item 7, `--vcd`): the program-control state, layer, pass,
+//! VCD waveform output (`--vcd`): the program-control state, layer, pass,
 //! shadow-full, link busy, stall, the datapath's BRAM read and write addresses and enables,
 //! and the DSP valid signal, one sample per cycle, written with the `vcd` crate to any
 //! [`std::io::Write`] (the CLI writes to a temporary file and renames it). Only changes are
@@ -60,9 +60,11 @@ fn values(p: &Probe) -> [u64; SIGNALS.len()] {
 impl<W: Write> VcdObserver<W> {
     /// Write the header for configuration `hw` and get ready for samples.
     pub fn new(out: W, hw: &Validated) -> io::Result<Self> {
-        let addr_bits = usize::BITS - (hw.geometry.plane_bytes - 1).leading_zeros();
+        let addr_bits = usize::BITS - (hw.geometry().plane_bytes - 1).leading_zeros();
         let mut w = vcd::Writer::new(out);
-        w.comment("in-hand CNN accelerator (Fast Reactive Grasping Fig. 4), cycle-accurate model `sim`")?;
+        w.comment(
+            "in-hand CNN accelerator (Fast Reactive Grasping Fig. 4), cycle-accurate model `sim`",
+        )?;
         w.timescale(1, TimescaleUnit::PS)?;
         w.add_module("inhand")?;
         let mut ids = Vec::with_capacity(SIGNALS.len());
@@ -76,7 +78,7 @@ impl<W: Write> VcdObserver<W> {
             w,
             ids,
             last: None,
-            period_ps: (1e6 / hw.config.clock_mhz).round() as u64,
+            period_ps: (1e6 / hw.config().clock_mhz).round() as u64,
             error: None,
         })
     }

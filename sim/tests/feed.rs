@@ -93,3 +93,27 @@ fn a_record_corrupt_beyond_the_retries_aborts_the_inference() {
     let again = acc.run(&stream, &image).unwrap();
     assert_eq!(again.stats.cycles, 273_188);
 }
+
+#[test]
+fn a_stream_slice_without_all_records_aborts_at_the_first_missing_one() {
+    let stream = common::stream(5);
+    let image = common::image(5, 72, 88);
+    let mut acc = Accelerator::new(&HwConfig::default()).unwrap();
+    // 10 whole records and half of the 11th.
+    let mut bytes = stream.to_bytes()[..10 * RECORD_BYTES + RECORD_BYTES / 2].to_vec();
+    match acc.run_fed(&mut bytes[..], &image, 0, &mut ()) {
+        Err(e @ SimError::LinkAborted { record: 10, .. }) => {
+            assert!(e.to_string().contains("not in the stream"), "{e}");
+        }
+        other => panic!("expected an abort on record 10, got {other:?}"),
+    }
+    let mut empty: [u8; 0] = [];
+    assert!(matches!(
+        acc.run_fed(&mut empty[..], &image, 0, &mut ()),
+        Err(SimError::LinkAborted { record: 0, .. })
+    ));
+    // The whole stream as a slice is the plain run.
+    let mut all = stream.to_bytes();
+    let fed = acc.run_fed(&mut all[..], &image, 0, &mut ()).unwrap();
+    assert_eq!(fed.stats, acc.run(&stream, &image).unwrap().stats);
+}

@@ -91,7 +91,7 @@ fn events_are_consistent_with_stats() {
     assert_eq!(stalled, sim.stats.total().stall_cycles);
     // The first record is never hidden: the inference starts with a stall of one record.
     assert_eq!(stall_start[0], 0);
-    assert_eq!(stall_end[0], acc.hw().timing.record_cycles);
+    assert_eq!(stall_end[0], acc.hw().timing().record_cycles);
 }
 
 #[test]
