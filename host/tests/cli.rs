@@ -475,3 +475,63 @@ fn what_if_configurations() {
         "{text}"
     );
 }
+
+#[test]
+fn hostile_hardware_files_are_refused_naming_the_file_and_the_bound() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cases = [
+        (
+            "wide.toml",
+            "[image]\nwidth = 4611686018427387904\n",
+            "8..=512",
+        ),
+        (
+            "ramb.toml",
+            "[bram]\nramb36_bytes = 4294967296\n",
+            "1..=4608",
+        ),
+        ("write.toml", "[pipeline]\nwrite = 4294967295\n", "1..=63"),
+        (
+            "mcu.toml",
+            "[mcu]\ncycles_per_mult = -1.0\n",
+            "(0, 1000000]",
+        ),
+        (
+            "header.toml",
+            "[link]\nheader_bytes = 3037000500\n",
+            "0..=255",
+        ),
+        ("clock.toml", "clock_mhz = 1e9\n", "[1, 500] MHz"),
+    ];
+    for (name, text, bound) in cases {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).expect("write");
+        for command in ["estimate", "simulate"] {
+            let err = fails(&[command, "--hw", s(&path)]);
+            assert!(
+                err.contains(name) && err.contains(bound) && !err.contains("panicked"),
+                "{command} {name}: {err}"
+            );
+        }
+    }
+    let err = fails(&["estimate", "--hw", "/dev/zero"]);
+    assert!(
+        err.contains("/dev/zero") && err.contains("1048576-byte limit"),
+        "{err}"
+    );
+}
+
+#[test]
+fn simulate_refuses_an_image_size_it_cannot_load_up_front() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let small = dir.path().join("small.toml");
+    std::fs::write(&small, "[image]\nwidth = 48\nheight = 40\n").expect("write");
+    let err = fails(&["simulate", "--hw", s(&small)]);
+    assert!(
+        err.contains("small.toml") && err.contains("48x40") && err.contains("88x72"),
+        "{err}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&ok(&["estimate", "--hw", s(&small), "--json"])).expect("JSON");
+    assert!(json["total"]["cycles"].as_u64().expect("cycles") > 0);
+}

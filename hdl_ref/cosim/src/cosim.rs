@@ -37,7 +37,7 @@ pub fn link_rate(config: &HwConfig) -> Result<LinkRate> {
         value,
         supported,
     };
-    let c = &hw.config;
+    let c = hw.config();
     if c.image != ImageSize::default() {
         let d = ImageSize::default();
         return Err(unsupported(
@@ -70,16 +70,16 @@ pub fn link_rate(config: &HwConfig) -> Result<LinkRate> {
             ),
         ));
     }
-    if hw.timing.header_slots > 255 {
+    if hw.timing().header_slots > 255 {
         return Err(unsupported(
             "link.header_bytes",
-            hw.timing.header_slots.to_string(),
+            hw.timing().header_slots.to_string(),
             "0..=255".into(),
         ));
     }
     Ok(LinkRate {
-        byte_cycles: hw.timing.byte_cycles,
-        header_slots: hw.timing.header_slots,
+        byte_cycles: hw.timing().byte_cycles,
+        header_slots: hw.timing().header_slots,
     })
 }
 
@@ -140,7 +140,7 @@ pub fn cosimulate(
     let (sim, _) = sim::simulate(config, stream, image)?;
     let sim_wall = t0.elapsed();
     let hw = config.validate()?;
-    let steps = hw.program.steps();
+    let steps = hw.program().steps();
     let names: Vec<&'static str> = steps.iter().map(|s| s.name).collect();
     compare(&names, ("sim", &sim.outputs), ("golden", &golden))?;
 

@@ -1,8 +1,10 @@
-//! The external tools of the co-simulation (issue 5 item 6): Debian's Verilator 5.006 and
-//! Yosys 0.23, pinned to the package versions `5.006-3` and `0.23-6`, plus the `g++` and
-//! `make` that Verilator's C++ build needs.
+//! The external tools of the co-simulation: Debian's Verilator 5.006 and Yosys 0.23, pinned
+//! to the package versions `5.006-3` and `0.23-6`, plus the `g++` and `make` that Verilator's
+//! C++ build needs; and GTKWave 3.3.118, whose `vcd2fst` and `fst2vcd` check that the
+//! simulator's waveforms open in GTKWave.
 //!
-//! [`ensure_tools`] checks what is installed and, when something is missing, installs it with
+//! [`ensure_tools`] and [`ensure_gtkwave`] check what is installed and, when something is
+//! missing, install it with
 //! `apt-get install -y --no-install-recommends` under a file lock (parallel test processes do
 //! not race; apt's own lock is waited for), running `apt-get update` first if the install
 //! cannot find the packages. Whatever it cannot install or finds in another version is an
@@ -22,6 +24,10 @@ pub const YOSYS_PACKAGE: &str = "yosys=0.23-6";
 pub const VERILATOR_VERSION: &str = "Verilator 5.006";
 /// What `yosys -V` starts with.
 pub const YOSYS_VERSION: &str = "Yosys 0.23 ";
+/// Debian package version of GTKWave.
+pub const GTKWAVE_PACKAGE: &str = "gtkwave=3.3.118-0.1~deb12u1";
+/// The installed version `dpkg-query` must report for GTKWave.
+pub const GTKWAVE_VERSION: &str = "3.3.118-0.1~deb12u1";
 
 /// The version lines of the tools found.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -98,21 +104,70 @@ fn install(packages: &[&str]) -> Result<()> {
     apt_get(&args)
 }
 
-/// Make sure the pinned Verilator and Yosys (and g++, make) are installed, installing them
-/// when missing; `lock_dir` holds the lock file that serialises installs between processes.
-pub fn ensure_tools(lock_dir: &Path) -> Result<Tools> {
+/// Install what `missing` lists, under the lock file in `lock_dir` that serialises installs
+/// between processes (`missing` is asked again once the lock is held).
+fn install_locked(lock_dir: &Path, missing: impl Fn() -> Vec<&'static str>) -> Result<()> {
     if missing().is_empty() {
-        return found();
+        return Ok(());
     }
     std::fs::create_dir_all(lock_dir).map_err(|e| CosimError::io(lock_dir, e))?;
     let path = lock_dir.join("hdl-tools.lock");
     let lock = File::create(&path).map_err(|e| CosimError::io(&path, e))?;
     lock.lock().map_err(|e| CosimError::io(&path, e))?;
     let packages = missing();
-    if !packages.is_empty() {
-        install(&packages)?;
+    if packages.is_empty() {
+        return Ok(());
     }
+    install(&packages)
+}
+
+/// Make sure the pinned Verilator and Yosys (and g++, make) are installed, installing them
+/// when missing; `lock_dir` holds the lock file that serialises installs between processes.
+pub fn ensure_tools(lock_dir: &Path) -> Result<Tools> {
+    install_locked(lock_dir, missing)?;
     found()
+}
+
+/// The installed GTKWave package version, when its `vcd2fst` and `fst2vcd` run.
+fn gtkwave_found() -> Option<String> {
+    for tool in ["vcd2fst", "fst2vcd"] {
+        let runs = Command::new(tool)
+            .arg("--help")
+            .output()
+            .is_ok_and(|o| o.status.success());
+        if !runs {
+            return None;
+        }
+    }
+    let out = Command::new("dpkg-query")
+        .args(["-W", "-f=${Version}", "gtkwave"])
+        .output()
+        .ok()?;
+    out.status
+        .success()
+        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
+}
+
+/// Make sure the pinned GTKWave (`vcd2fst`, `fst2vcd`) is installed, installing it when
+/// missing or of another version; returns its package version.
+pub fn ensure_gtkwave(lock_dir: &Path) -> Result<String> {
+    let missing = || {
+        if gtkwave_found().as_deref() == Some(GTKWAVE_VERSION) {
+            Vec::new()
+        } else {
+            vec![GTKWAVE_PACKAGE]
+        }
+    };
+    install_locked(lock_dir, missing)?;
+    match gtkwave_found() {
+        Some(v) if v == GTKWAVE_VERSION => Ok(v),
+        found => Err(CosimError::ToolVersion {
+            tool: "gtkwave",
+            found,
+            expected: GTKWAVE_VERSION,
+            hint: format!("install it with `apt-get install {GTKWAVE_PACKAGE}`"),
+        }),
+    }
 }
 
 /// The tools as found now, or which one is absent or of another version.

@@ -30,9 +30,7 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<()> {
     let (package, package_name) = load_package(a.package.as_deref())?;
-    let hw = hw_config(a.hw.as_deref())?
-        .validate()
-        .context("hardware configuration")?;
+    let hw = hw_config(a.hw.as_deref())?.validate()?;
     let report = sim::estimate(&hw);
     if let Some(path) = &a.csv {
         let csv = report.to_csv();

@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use quant::io::write_atomic;
+use quant::io::{limits, read_limited_text, write_atomic};
 use quant::network::Network;
 use quant::package::Package;
 use serde::Serialize;
@@ -21,7 +21,7 @@ pub struct Args {
     /// The package to run (default: the built-in trained ruler package).
     #[arg(long)]
     package: Option<PathBuf>,
-    /// An 88x72 PNG (default: the built-in sample image).
+    /// An 88x72 PNG (default: the built-in sample image); `--hw` must keep the 88x72 image.
     #[arg(long)]
     image: Option<PathBuf>,
     /// Hardware configuration (TOML; any field left out keeps its default).
@@ -44,16 +44,16 @@ pub struct Args {
     trace: Option<PathBuf>,
 }
 
-/// Load `--hw` or the default configuration.
+/// Load `--hw` or the default configuration, size-limited, and check it: every refusal names
+/// the TOML file.
 pub fn hw_config(path: Option<&Path>) -> Result<sim::HwConfig> {
-    match path {
-        None => Ok(sim::HwConfig::default()),
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            sim::HwConfig::from_toml(&text).with_context(|| format!("{}", p.display()))
-        }
-    }
+    let Some(p) = path else {
+        return Ok(sim::HwConfig::default());
+    };
+    let text = read_limited_text(p, limits::CONFIG, "hardware configuration")?;
+    let cfg = sim::HwConfig::from_toml(&text).with_context(|| p.display().to_string())?;
+    cfg.validate().with_context(|| p.display().to_string())?;
+    Ok(cfg)
 }
 
 /// Load `--package` or the built-in one; returns it with the name to show.
@@ -74,6 +74,15 @@ struct JsonOut<'a> {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    let cfg = hw_config(a.hw.as_deref())?;
+    let (w, h) = (cfg.image.width, cfg.image.height);
+    let (net_w, net_h) = (quant::network::IMAGE_WIDTH, quant::network::IMAGE_HEIGHT);
+    if (w, h) != (net_w, net_h) {
+        bail!(
+            "{}: [image] is {w}x{h}, but `simulate` runs the {net_w}x{net_h} network images (and checks them against the {net_w}x{net_h} golden model); `estimate` takes any image size",
+            a.hw.as_deref().unwrap_or(Path::new("--hw")).display()
+        );
+    }
     let (package, package_name) = load_package(a.package.as_deref())?;
     let (image, image_name) = match &a.image {
         None => (defaults::image()?, defaults::IMAGE_NAME.to_string()),
@@ -82,8 +91,7 @@ pub fn run(a: Args) -> Result<()> {
             p.display().to_string(),
         ),
     };
-    let cfg = hw_config(a.hw.as_deref())?;
-    let hw = cfg.validate().context("hardware configuration")?;
+    let hw = cfg.validate()?;
     let mut vcd_bytes = Vec::new();
     let mut obs = (
         match a.vcd {
