@@ -71,7 +71,7 @@ pub struct Fpga {
 
 impl Fpga {
     pub fn new(acc: Accelerator, budget_us: f64) -> Self {
-        let clock_mhz = acc.hw().config.clock_mhz;
+        let clock_mhz = acc.hw().config().clock_mhz;
         Self {
             acc,
             clock_mhz,
