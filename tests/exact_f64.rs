@@ -34,7 +34,7 @@ fn quantize(
 
 /// Golden and f64 must agree on every layer; returns the golden outputs.
 fn check_exact(q: &QuantizedNetwork, image: &Tensor3<u8>) -> GoldenOutputs {
-    let golden = golden::infer(&q.stream, image);
+    let golden = golden::infer(&q.stream, image).unwrap();
     let f64_layers = evaluate_f64(q, image);
     assert_eq!(golden.layers.len(), f64_layers.len());
     for ((layer, g), f) in Network::inhand()
@@ -108,7 +108,7 @@ fn count_saturation(
                 Fmap::I8(_) => unreachable!(),
             },
         };
-        let pre = golden::conv_pre_activation(input, q.stream.conv(index));
+        let pre = golden::conv_pre_activation(input, q.stream.conv(index)).unwrap();
         let (lo, hi) = if relu { (0, 255) } else { (-128, 127) };
         let above = pre.data().iter().filter(|&&v| v > hi).count();
         let below = pre.data().iter().filter(|&&v| v < lo).count();

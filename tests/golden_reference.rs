@@ -199,7 +199,7 @@ fn reference_infer(stream: &RecordStream, image: &Tensor3<u8>, ev: &mut Events) 
 /// Compare golden and reference on every layer; the first difference names layer and pixel.
 fn compare_network(stream: &RecordStream, image: &Tensor3<u8>, ev: &mut Events) {
     let want = reference_infer(stream, image, ev);
-    let got = golden::infer(stream, image);
+    let got = golden::infer(stream, image).unwrap();
     assert_eq!(got.layers.len(), want.len());
     for ((layer, g), w) in Network::inhand()
         .layers()
@@ -229,7 +229,7 @@ fn compare_network(stream: &RecordStream, image: &Tensor3<u8>, ev: &mut Events) 
 /// Compare `conv_pre_activation` with the reference on one map.
 fn compare_conv(input: &Tensor3<u8>, recs: &[WeightRecord], ev: &mut Events) {
     let want = reference_conv_pre(&Map::from_u8(input), recs, ev);
-    let got = golden::conv_pre_activation(input, recs);
+    let got = golden::conv_pre_activation(input, recs).unwrap();
     assert_eq!(got.shape(), want.shape);
     assert_eq!(got.data(), &want.v[..], "input {input:?} records {recs:?}");
 }
@@ -326,7 +326,7 @@ fn constant_images() {
     for v in [0u8, 255] {
         compare_network(
             &s,
-            &Tensor3::from_vec(shape, vec![v; shape.len()]),
+            &Tensor3::from_vec(shape, vec![v; shape.len()]).unwrap(),
             &mut Events::default(),
         );
     }
@@ -336,7 +336,7 @@ fn constant_images() {
 /// and with `out_shift` 0 there is no rounding constant at all.
 #[test]
 fn round_half_up_on_both_signs() {
-    let one = Tensor3::from_vec(Shape::new(1, 1, 1), vec![3u8]);
+    let one = Tensor3::from_vec(Shape::new(1, 1, 1), vec![3u8]).unwrap();
     let rec = |centre: i8, bias: i16, out_shift: u8| {
         let mut r = WeightRecord {
             bias,
@@ -358,7 +358,7 @@ fn round_half_up_on_both_signs() {
         (rec(1, -6, 2), -1), // -0.75 -> -1
     ];
     for (r, want) in cases {
-        let got = golden::conv_pre_activation(&one, &[r]);
+        let got = golden::conv_pre_activation(&one, &[r]).unwrap();
         assert_eq!(got.data(), &[want], "{r:?}");
         compare_conv(&one, &[r], &mut Events::default());
     }
@@ -368,7 +368,7 @@ fn round_half_up_on_both_signs() {
 /// the golden model (the i16 tap products and the i32 sum).
 #[test]
 fn accumulator_next_to_the_bound() {
-    let input = Tensor3::from_vec(Shape::new(LANES, 3, 3), vec![255u8; LANES * 9]);
+    let input = Tensor3::from_vec(Shape::new(LANES, 3, 3), vec![255u8; LANES * 9]).unwrap();
     // Positive: 108 * 127 * 255 + 32661 << 15 + 2^30 = 2,147,475,052 < 2^31.
     let mut pos = WeightRecord {
         weights: [127; LANES * TAPS],
@@ -377,13 +377,13 @@ fn accumulator_next_to_the_bound() {
         out_shift: 31,
     };
     assert!(pos.accumulator_bound() < ACC_LIMIT);
-    assert_eq!(golden::conv_pre_activation(&input, &[pos]).get(0, 1, 1), 0);
+    assert_eq!(golden::conv_pre_activation(&input, &[pos]).unwrap().get(0, 1, 1), 0);
     pos.out_shift = 0;
     pos.bias_shift = 15;
     pos.bias = i16::MAX;
     assert!(pos.accumulator_bound() < ACC_LIMIT);
     assert_eq!(
-        golden::conv_pre_activation(&input, &[pos]).get(0, 1, 1),
+        golden::conv_pre_activation(&input, &[pos]).unwrap().get(0, 1, 1),
         108 * 127 * 255 + (32767 << 15)
     );
     // Negative: -108 * 128 * 255 - 2^30 + 2^29 = -540,396,032, floor(/2^30) = -1.
@@ -394,10 +394,10 @@ fn accumulator_next_to_the_bound() {
         out_shift: 30,
     };
     assert!(neg.accumulator_bound() < ACC_LIMIT);
-    assert_eq!(golden::conv_pre_activation(&input, &[neg]).get(0, 1, 1), -1);
+    assert_eq!(golden::conv_pre_activation(&input, &[neg]).unwrap().get(0, 1, 1), -1);
     neg.out_shift = 0;
     assert_eq!(
-        golden::conv_pre_activation(&input, &[neg]).get(0, 1, 1),
+        golden::conv_pre_activation(&input, &[neg]).unwrap().get(0, 1, 1),
         -108 * 128 * 255 - (1 << 30)
     );
     for r in [pos, neg] {

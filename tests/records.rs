@@ -2,10 +2,9 @@
 //! trips, and every refusal of `RecordStream::from_bytes` naming the record index, layer and
 //! feature.
 
-use inhand_tests::{ACC_LIMIT, SplitMix, stream};
+use inhand_tests::{ACC_LIMIT, SplitMix, sample_stream, stream};
 use proptest::prelude::*;
-use proptest::strategy::ValueTree;
-use proptest::test_runner::{Config, TestRunner};
+use proptest::test_runner::Config;
 use quant::network::{LANES, Network, RECORD_BYTES, TAPS};
 use quant::{QuantError, RecordStream, WeightRecord};
 
@@ -22,13 +21,6 @@ fn owner(index: usize) -> (&'static str, usize, usize) {
         42 => ("conv5", 6, 0),
         _ => panic!("record {index} is beyond the stream"),
     }
-}
-
-fn some_stream() -> RecordStream {
-    stream()
-        .new_tree(&mut TestRunner::deterministic())
-        .unwrap()
-        .current()
 }
 
 /// Decode `bytes`, expecting a `Record` error; returns `(index, layer, feature, message)`.
@@ -66,7 +58,7 @@ fn stream_is_4816_bytes() {
         Network::inhand().record_count() * RECORD_BYTES,
         STREAM_BYTES
     );
-    assert_eq!(some_stream().to_bytes().len(), STREAM_BYTES);
+    assert_eq!(sample_stream().to_bytes().len(), STREAM_BYTES);
 }
 
 /// Field positions of design.md section 4, byte by byte.
@@ -155,7 +147,7 @@ proptest! {
     /// A shift out of range in any one record is refused naming that record.
     #[test]
     fn shift_out_of_range(index in 0usize..43, bias_side in any::<bool>(), over in 0u8..=3) {
-        let mut bytes = some_stream().to_bytes();
+        let mut bytes = sample_stream().to_bytes();
         let (layer, _, feature) = owner(index);
         let at = index * RECORD_BYTES + if bias_side { 110 } else { 111 };
         let bad = if bias_side { 16 + over } else { 32 + over };
@@ -177,7 +169,7 @@ proptest! {
         let (layer, cin, feature) = owner(index);
         prop_assume!(cin < LANES);
         let byte = cin * TAPS + (pick as usize) % ((LANES - cin) * TAPS);
-        let mut bytes = some_stream().to_bytes();
+        let mut bytes = sample_stream().to_bytes();
         bytes[index * RECORD_BYTES + byte] = value as u8;
         let (i, l, f, msg) = refusal(&bytes);
         prop_assert_eq!((i, l, f), (index, layer, feature));
@@ -209,7 +201,7 @@ proptest! {
         }
         let bound = r.accumulator_bound();
         prop_assert!(bound >= ACC_LIMIT);
-        let mut bytes = some_stream().to_bytes();
+        let mut bytes = sample_stream().to_bytes();
         bytes[index * RECORD_BYTES..(index + 1) * RECORD_BYTES].copy_from_slice(&r.to_bytes());
         let (i, l, f, msg) = refusal(&bytes);
         prop_assert_eq!((i, l, f), (index, layer, feature));
@@ -240,7 +232,7 @@ proptest! {
 /// The exact edge of the bound: 2^31 - 128 is accepted, 2^31 and 2^31 + 127 are refused.
 #[test]
 fn accumulator_bound_edge() {
-    let base = some_stream();
+    let base = sample_stream();
     let with = |r: WeightRecord| {
         let mut all = base.records().to_vec();
         all[20] = r;
@@ -277,7 +269,7 @@ fn accumulator_bound_edge() {
 /// The first bad record is the one reported, and the maximum shifts themselves are accepted.
 #[test]
 fn first_bad_record_is_named_and_maxima_accepted() {
-    let mut bytes = some_stream().to_bytes();
+    let mut bytes = sample_stream().to_bytes();
     for i in 0..43 {
         bytes[i * RECORD_BYTES + 110] = 0;
         bytes[i * RECORD_BYTES + 111] = 0;
@@ -294,7 +286,7 @@ fn first_bad_record_is_named_and_maxima_accepted() {
 /// `RecordStream::new` refuses a wrong record count.
 #[test]
 fn wrong_record_count() {
-    let mut all = some_stream().records().to_vec();
+    let mut all = sample_stream().records().to_vec();
     all.pop();
     let err = RecordStream::new(all).unwrap_err().to_string();
     assert_eq!(err, "record 42 (stream feature 0): 42 records, expected 43");

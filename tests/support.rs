@@ -1,6 +1,13 @@
-//! Shared helpers of the cross-crate tests: proptest strategies for weight records, record
-//! streams, camera images, small feature maps, float weights and fixed-point formats, and a
-//! tiny deterministic generator for data that need not shrink.
+//! Shared helpers of the tests and benches of every crate: proptest strategies for weight
+//! records, record streams, camera images, small feature maps, float weights and fixed-point
+//! formats; seeded random streams and images; and the small deterministic generators
+//! ([`SplitMix`], [`XorShift64`], [`XorShift64Star`]) for data that need not shrink.
+//!
+//! The generators keep the exact algorithms the tests, benches and the example-weights
+//! generator were written with, so that every golden value and shipped file made from a seed
+//! stays what it was. This crate depends on `quant` only: `quant`'s own integration tests,
+//! benches and examples use it through a dev-dependency (its unit tests may use the
+//! generators, which hold no `quant` types).
 //!
 //! The strategies deliberately over-weight the corner values of design.md section 3: weights at
 //! -128 / 127, biases at the i16 extremes, shifts at 0 and at their maxima, images that are all
@@ -19,8 +26,19 @@ use quant::{Formats, RecordStream, Tensor3, WeightRecord};
 /// Exclusive limit of the accumulator bound (design.md section 3: |acc| < 2^31).
 pub const ACC_LIMIT: u64 = 1 << 31;
 
+/// Uniform in `[-1, 1)` from the top 24 bits of `v`.
+fn signed_unit(v: u64) -> f32 {
+    (v >> 40) as f32 / (1u64 << 23) as f32 - 1.0
+}
+
+/// `lo + v mod (hi - lo + 1)`: uniform enough in `lo..=hi` for test data.
+fn in_range(v: u64, lo: i64, hi: i64) -> i64 {
+    lo + (v % (hi - lo + 1) as u64) as i64
+}
+
 /// SplitMix64: a tiny deterministic generator for bulk data (image noise) that is derived from
-/// one shrinkable seed.
+/// one shrinkable seed; also the generator of the golden model's kernel tests and the
+/// inference benchmark.
 #[derive(Clone, Debug)]
 pub struct SplitMix(pub u64);
 
@@ -35,8 +53,101 @@ impl SplitMix {
 
     /// Uniform in `lo..=hi`.
     pub fn range(&mut self, lo: i64, hi: i64) -> i64 {
-        lo + (self.next_u64() % (hi - lo + 1) as u64) as i64
+        in_range(self.next_u64(), lo, hi)
     }
+
+    /// Uniform in `[-1, 1)`.
+    pub fn unit(&mut self) -> f32 {
+        signed_unit(self.next_u64())
+    }
+}
+
+/// xorshift64 (shifts 13, 7, 17): the generator of `quant`'s random float weights and images.
+#[derive(Clone, Debug)]
+pub struct XorShift64(pub u64);
+
+impl XorShift64 {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+
+    /// Uniform in `[-1, 1)`.
+    pub fn unit(&mut self) -> f32 {
+        signed_unit(self.next_u64())
+    }
+}
+
+/// xorshift64* (shifts 12, 25, 27, multiplier 0x2545F4914F6CDD1D): the generator of the seeded
+/// record streams and images below and of `weights/example` (its seed is recorded there).
+#[derive(Clone, Debug)]
+pub struct XorShift64Star(pub u64);
+
+impl XorShift64Star {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+    }
+
+    /// Uniform in `lo..=hi`.
+    pub fn range(&mut self, lo: i64, hi: i64) -> i64 {
+        in_range(self.next_u64(), lo, hi)
+    }
+
+    /// Uniform in `[0, 1)`.
+    pub fn unit(&mut self) -> f32 {
+        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
+    }
+
+    /// Uniform in `[lo, hi)`.
+    pub fn range_f32(&mut self, lo: f32, hi: f32) -> f32 {
+        lo + (hi - lo) * self.unit()
+    }
+}
+
+/// A random valid stream from `seed`: weights, biases and shifts that keep activations in
+/// range often enough that both saturation and interior values occur (every bias bound holds:
+/// out_shift >= 9 and bias_shift <= 6 keep |acc| far below 2^31).
+pub fn seeded_stream(seed: u64) -> RecordStream {
+    let mut rng = XorShift64Star(seed | 1);
+    let mut records = Vec::new();
+    for conv in Network::inhand().convs() {
+        for _ in 0..conv.cout {
+            let mut r = WeightRecord::default();
+            for c in 0..conv.cin {
+                for t in 0..TAPS {
+                    r.weights[c * TAPS + t] = rng.range(-128, 127) as i8;
+                }
+            }
+            r.bias = rng.range(-32768, 32767) as i16;
+            r.bias_shift = rng.range(0, 6) as u8;
+            r.out_shift = rng.range(9, 15) as u8;
+            records.push(r);
+        }
+    }
+    RecordStream::new(records).expect("random records are valid")
+}
+
+/// A random RGB image of `h x w` from `seed`.
+pub fn seeded_image(seed: u64, h: usize, w: usize) -> Tensor3<u8> {
+    let mut rng = XorShift64Star(seed.wrapping_mul(31) | 1);
+    let shape = Shape::new(quant::network::IMAGE_CHANNELS, h, w);
+    Tensor3::from_vec(shape, (0..shape.len()).map(|_| rng.next_u64() as u8).collect())
+        .expect("length of the shape")
+}
+
+/// The first value of [`stream`] under proptest's deterministic runner: a fixed stream with
+/// the strategy's corner values.
+pub fn sample_stream() -> RecordStream {
+    use proptest::strategy::ValueTree;
+    stream()
+        .new_tree(&mut proptest::test_runner::TestRunner::deterministic())
+        .expect("the stream strategy always produces a value")
+        .current()
 }
 
 /// An i8 weight, with the extremes -128 and 127 and zero well represented.
@@ -126,9 +237,49 @@ pub fn stream() -> impl Strategy<Value = RecordStream> {
     })
 }
 
+/// Float weights uniform in `±weight_scale(conv)`, biases uniform in `±bias`, from
+/// [`XorShift64`] (`quant`'s import, package and quantizer tests).
+pub fn random_weights(
+    seed: u64,
+    weight_scale: impl Fn(&ConvSpec) -> f32,
+    bias: f32,
+) -> FloatWeights {
+    let mut rng = XorShift64(seed);
+    let convs = Network::inhand()
+        .convs()
+        .iter()
+        .map(|s| {
+            let k = weight_scale(s);
+            ConvParams {
+                weight: (0..s.cout * s.cin * TAPS).map(|_| rng.unit() * k).collect(),
+                bias: (0..s.cout).map(|_| rng.unit() * bias).collect(),
+            }
+        })
+        .collect();
+    FloatWeights::new(convs).expect("finite weights of the right shapes")
+}
+
+/// Weights uniform in ±0.4, biases in ±0.1.
+pub fn uniform_weights(seed: u64) -> FloatWeights {
+    random_weights(seed, |_| 0.4, 0.1)
+}
+
+/// He-uniform weights (activations stay of order one through the network), biases in ±0.2.
+pub fn he_weights(seed: u64) -> FloatWeights {
+    random_weights(seed, |s| (6.0 / (s.cin * TAPS) as f32).sqrt(), 0.2)
+}
+
+/// A `[3, 72, 88]` image of random pixels from [`XorShift64`].
+pub fn random_image(seed: u64) -> Tensor3<u8> {
+    let mut rng = XorShift64(seed);
+    let shape = Network::inhand().input();
+    Tensor3::from_vec(shape, (0..shape.len()).map(|_| rng.next_u64() as u8).collect())
+        .expect("length of the shape")
+}
+
 /// A map of `shape` filled with `v`.
 pub fn constant_map(shape: Shape, v: u8) -> Tensor3<u8> {
-    Tensor3::from_vec(shape, vec![v; shape.len()])
+    Tensor3::from_vec(shape, vec![v; shape.len()]).expect("length of the shape")
 }
 
 /// Uniform noise from `seed`.
@@ -138,6 +289,7 @@ pub fn noise_map(shape: Shape, seed: u64) -> Tensor3<u8> {
         shape,
         (0..shape.len()).map(|_| rng.next_u64() as u8).collect(),
     )
+    .expect("length of the shape")
 }
 
 /// Only 0 and 255, from `seed` (every tap at an extreme).
@@ -149,6 +301,7 @@ pub fn binary_map(shape: Shape, seed: u64) -> Tensor3<u8> {
             .map(|_| if rng.next_u64() & 1 == 1 { 255 } else { 0 })
             .collect(),
     )
+    .expect("length of the shape")
 }
 
 /// A camera-like map: a gradient per plane plus noise, clipped at both ends.
@@ -193,7 +346,7 @@ pub fn small_map() -> impl Strategy<Value = Tensor3<u8>> {
             prop_oneof![1 => Just(0u8), 1 => Just(255u8), 4 => any::<u8>()],
             shape.len(),
         )
-        .prop_map(move |v| Tensor3::from_vec(shape, v))
+        .prop_map(move |v| Tensor3::from_vec(shape, v).expect("length of the shape"))
     })
 }
 

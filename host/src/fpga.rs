@@ -167,7 +167,7 @@ mod tests {
                 seq: 0,
                 capture_us: 5_000.0,
                 ready_us: 18_000.0,
-                image: Tensor3::from_vec(shape, vec![(f * 40) as u8; shape.len()]),
+                image: Tensor3::from_vec(shape, vec![(f * 40) as u8; shape.len()]).unwrap(),
             })
             .collect();
         let mut results = Vec::new();

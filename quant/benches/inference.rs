@@ -5,40 +5,18 @@
 //! cargo bench -p quant --bench inference -- --warm-up-time 1 --measurement-time 5
 //! ```
 //!
-//! The weights, records and image are deterministic pseudo-random data (a small SplitMix64
-//! generator copied here, since benches cannot use the `inhand-tests` helpers). Record weights
-//! are dense (almost all non-zero), so the golden model does its full 15.2 M multiplications.
+//! The weights, records and image are deterministic pseudo-random data (the shared test
+//! support's SplitMix64). Record weights are dense (almost all non-zero), so the golden model
+//! does its full 15.2 M multiplications.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use inhand_tests::SplitMix;
 use quant::float::{self, ConvParams, FloatWeights};
 use quant::golden;
 use quant::network::{LANES, Network, TAPS};
 use quant::{RecordStream, Tensor3, WeightRecord};
-
-/// SplitMix64: tiny, deterministic, good enough for benchmark data.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `lo..=hi`.
-    fn range(&mut self, lo: i64, hi: i64) -> i64 {
-        lo + (self.next() % (hi - lo + 1) as u64) as i64
-    }
-
-    /// Uniform in `[-1, 1)`.
-    fn unit(&mut self) -> f32 {
-        (self.next() >> 40) as f32 / (1u64 << 23) as f32 - 1.0
-    }
-}
 
 /// A camera-like image: smooth gradients plus noise in every plane.
 fn image(rng: &mut SplitMix) -> Tensor3<u8> {
@@ -103,10 +81,10 @@ fn inference(c: &mut Criterion) {
     let mut g = c.benchmark_group("inference_88x72");
     g.throughput(Throughput::Elements(1));
     g.bench_function("golden_int8", |b| {
-        b.iter(|| golden::infer(black_box(&stream), black_box(&img)))
+        b.iter(|| golden::infer(black_box(&stream), black_box(&img)).unwrap())
     });
     g.bench_function("float32", |b| {
-        b.iter(|| float::infer(black_box(&weights), black_box(&img)))
+        b.iter(|| float::infer(black_box(&weights), black_box(&img)).unwrap())
     });
     g.finish();
 }

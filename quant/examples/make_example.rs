@@ -14,32 +14,12 @@
 
 use std::path::PathBuf;
 
+use inhand_tests::XorShift64Star as Rng;
 use quant::float::{ConvParams, FloatWeights};
 use quant::network::{IMAGE_HEIGHT, IMAGE_WIDTH, Network};
 
 const SEED: u64 = 2026;
 const IMAGES: usize = 24;
-
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        // xorshift64*
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
-    }
-
-    /// Uniform in [0, 1).
-    fn unit(&mut self) -> f32 {
-        (self.next() >> 40) as f32 / (1u64 << 24) as f32
-    }
-
-    fn range(&mut self, lo: f32, hi: f32) -> f32 {
-        lo + (hi - lo) * self.unit()
-    }
-}
 
 fn weights(rng: &mut Rng) -> FloatWeights {
     let convs = Network::inhand().convs();
@@ -47,9 +27,9 @@ fn weights(rng: &mut Rng) -> FloatWeights {
         .iter()
         .map(|s| ConvParams {
             weight: (0..s.cout * s.cin * 9)
-                .map(|_| rng.range(-0.002, 0.002))
+                .map(|_| rng.range_f32(-0.002, 0.002))
                 .collect(),
-            bias: (0..s.cout).map(|_| rng.range(-0.002, 0.002)).collect(),
+            bias: (0..s.cout).map(|_| rng.range_f32(-0.002, 0.002)).collect(),
         })
         .collect();
     let idx =
@@ -89,23 +69,23 @@ fn weights(rng: &mut Rng) -> FloatWeights {
 fn sample(rng: &mut Rng) -> (image::RgbImage, Vec<bool>) {
     let (w, h) = (IMAGE_WIDTH as u32, IMAGE_HEIGHT as u32);
     let bg = [
-        rng.range(60.0, 200.0),
-        rng.range(60.0, 200.0),
-        rng.range(60.0, 200.0),
+        rng.range_f32(60.0, 200.0),
+        rng.range_f32(60.0, 200.0),
+        rng.range_f32(60.0, 200.0),
     ];
-    let paper_edge = rng.range(0.0, w as f32 * 1.5);
+    let paper_edge = rng.range_f32(0.0, w as f32 * 1.5);
     let obj = [
-        rng.range(170.0, 250.0),
-        rng.range(10.0, 70.0),
-        rng.range(10.0, 70.0),
+        rng.range_f32(170.0, 250.0),
+        rng.range_f32(10.0, 70.0),
+        rng.range_f32(10.0, 70.0),
     ];
-    let (cx, cy) = (rng.range(0.0, w as f32), rng.range(0.0, h as f32));
+    let (cx, cy) = (rng.range_f32(0.0, w as f32), rng.range_f32(0.0, h as f32));
     let disc = rng.unit() < 0.5;
     let (r, angle, half_len, half_wid) = (
-        rng.range(6.0, 20.0),
-        rng.range(0.0, std::f32::consts::PI),
-        rng.range(10.0, 40.0),
-        rng.range(2.0, 7.0),
+        rng.range_f32(6.0, 20.0),
+        rng.range_f32(0.0, std::f32::consts::PI),
+        rng.range_f32(10.0, 40.0),
+        rng.range_f32(2.0, 7.0),
     );
     let present = rng.unit() < 0.85;
     let mut mask = vec![false; (w * h) as usize];
@@ -131,7 +111,7 @@ fn sample(rng: &mut Rng) -> (image::RgbImage, Vec<bool>) {
             } else {
                 bg
             };
-            let px = base.map(|v| (v + rng.range(-12.0, 12.0)).clamp(0.0, 255.0) as u8);
+            let px = base.map(|v| (v + rng.range_f32(-12.0, 12.0)).clamp(0.0, 255.0) as u8);
             img.put_pixel(x, y, image::Rgb(px));
         }
     }

@@ -6,11 +6,12 @@ use std::path::PathBuf;
 /// Errors of importing, quantizing, packaging and running the network.
 #[derive(Debug, thiserror::Error)]
 pub enum QuantError {
-    #[error("{}: {source}", path.display())]
+    /// The OS error is part of the message and deliberately not a `source`, so that an error
+    /// chain printed by the CLI does not repeat it.
+    #[error("{}: {error}", path.display())]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A file larger than the reader's limit (a device such as `/dev/zero` counts as unbounded).
     #[error("{}: larger than the {limit}-byte limit for {what}", path.display())]
@@ -64,6 +65,17 @@ pub enum QuantError {
     },
     #[error("{}: ONNX graph: {detail}", path.display())]
     OnnxGraph { path: PathBuf, detail: String },
+    /// A weight format whose reader this build of the crate leaves out.
+    #[error(
+        "{}: reading {format} weights needs quant's `{feature}` feature, which this build \
+         leaves out (rebuild with `--features quant/{feature}`)",
+        path.display()
+    )]
+    FormatDisabled {
+        path: PathBuf,
+        format: &'static str,
+        feature: &'static str,
+    },
     #[error("{}: unknown weight file type (expected .safetensors, .npz, .onnx or an inhand package)", path.display())]
     UnknownWeightFormat { path: PathBuf },
     #[error("{}: image is {width}x{height}, the network takes 88x72 (use --resize to scale it explicitly)", path.display())]
@@ -91,6 +103,28 @@ pub enum QuantError {
     },
     #[error("{}: no images (*.png other than *_mask.png) in this folder", dir.display())]
     EmptyImageFolder { dir: PathBuf },
+    /// A feature map or image of a shape the called function does not take.
+    #[error("{what}: {detail}")]
+    Shape { what: &'static str, detail: String },
+    /// Float activations that overflow f32 (finite weights can make them infinite or NaN).
+    #[error(
+        "layer {layer}: the float activations are not finite ({value} at feature {c}, row {y}, \
+         column {x}); the weights are too large for f32 arithmetic"
+    )]
+    ActivationOverflow {
+        layer: &'static str,
+        value: f32,
+        c: usize,
+        y: usize,
+        x: usize,
+    },
+    /// A calibration image on which the float model fails.
+    /// The inner error is part of the message, not a `source` (see [`QuantError::Io`]).
+    #[error("calibration image {}: {error}", path.display())]
+    Calibration {
+        path: PathBuf,
+        error: Box<QuantError>,
+    },
     /// Formats that break the contract of design.md section 3 for a layer.
     #[error("layer {layer}: {detail}")]
     Range { layer: &'static str, detail: String },
@@ -107,11 +141,36 @@ pub enum QuantError {
 
 pub type Result<T, E = QuantError> = std::result::Result<T, E>;
 
+/// Most bytes of a name taken from a file (tensor, node, value or object name) that a message
+/// repeats.
+pub const NAME_ECHO: usize = 64;
+/// Most bytes of a detail built from a file's content (its names already cut to
+/// [`NAME_ECHO`]) that a message repeats.
+pub const DETAIL_ECHO: usize = 320;
+
+/// `s` cut to at most `max` bytes at a character boundary, with `...` and the full length
+/// when it was cut: messages never repeat more than a few hundred bytes of their input.
+pub fn clip(s: &str, max: usize) -> std::borrow::Cow<'_, str> {
+    if s.len() <= max {
+        return s.into();
+    }
+    let mut end = max;
+    while !s.is_char_boundary(end) {
+        end -= 1;
+    }
+    format!("{}... ({} bytes)", &s[..end], s.len()).into()
+}
+
+/// [`clip`] to [`NAME_ECHO`] bytes.
+pub fn clip_name(s: &str) -> std::borrow::Cow<'_, str> {
+    clip(s, NAME_ECHO)
+}
+
 impl QuantError {
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         QuantError::Io {
             path: path.into(),
-            source,
+            error: source,
         }
     }
 }

@@ -20,6 +20,7 @@ pub const F_INPUT: i32 = 8;
 
 /// The formats of one convolution.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ConvFormat {
     /// Input activations (u8, or the image for conv1).
     pub f_in: i32,

@@ -9,7 +9,7 @@ use std::path::Path;
 
 use sha2::{Digest, Sha256};
 
-use crate::error::{QuantError, Result};
+use crate::error::{QuantError, Result, clip_name};
 use crate::network::{ConvSpec, LayerKind, Network, Shape, TAPS};
 use crate::tensor::{Tensor3, max_pool, upsample};
 
@@ -97,7 +97,7 @@ impl FloatWeights {
         if let Some(t) = tensors.iter().find(|t| !expected.contains(&t.name)) {
             return Err(QuantError::UnexpectedTensor {
                 path: path.into(),
-                name: t.name.clone(),
+                name: clip_name(&t.name).into_owned(),
             });
         }
         let take = |name: &str, shape: Vec<usize>| -> Result<Vec<f32>> {
@@ -262,14 +262,17 @@ impl FloatOutputs {
     }
 }
 
-/// Run the float32 reference on an RGB image (`[3, 72, 88]`, u8 pixels).
-pub fn infer(weights: &FloatWeights, image: &Tensor3<u8>) -> FloatOutputs {
+/// Run the float32 reference on an RGB image (`[3, 72, 88]`, u8 pixels). An image of another
+/// shape, and activations that overflow f32 (finite weights large enough to make a layer's
+/// output infinite or NaN), are errors; the latter names the first such layer.
+pub fn infer(weights: &FloatWeights, image: &Tensor3<u8>) -> Result<FloatOutputs> {
     let net = Network::inhand();
-    assert_eq!(
-        image.shape(),
-        net.input(),
-        "image shape is checked when it is loaded"
-    );
+    if image.shape() != net.input() {
+        return Err(QuantError::Shape {
+            what: "float reference input",
+            detail: format!("image is {}, the network takes {}", image.shape(), net.input()),
+        });
+    }
     let mut x: Tensor3<f32> = image.map(|p| p as f32 / 256.0);
     let mut layers = Vec::with_capacity(9);
     for layer in net.layers() {
@@ -283,6 +286,18 @@ pub fn infer(weights: &FloatWeights, image: &Tensor3<u8>) -> FloatOutputs {
                     |o, c, tap| p.weight[(o * cin + c) * TAPS + tap],
                     |o| p.bias[o],
                 );
+                // Checked before the ReLU, whose `max(0.0)` would turn a NaN (inf - inf) into
+                // 0; pooling and upsampling only copy values, so they add none.
+                if let Some(i) = y.data().iter().position(|v| !v.is_finite()) {
+                    let s = y.shape();
+                    return Err(QuantError::ActivationOverflow {
+                        layer: layer.name,
+                        value: y.data()[i],
+                        c: i / s.plane(),
+                        y: (i % s.plane()) / s.w,
+                        x: i % s.w,
+                    });
+                }
                 if relu {
                     y.data_mut().iter_mut().for_each(|v| *v = v.max(0.0));
                 }
@@ -293,5 +308,5 @@ pub fn infer(weights: &FloatWeights, image: &Tensor3<u8>) -> FloatOutputs {
         };
         layers.push(x.clone());
     }
-    FloatOutputs { layers }
+    Ok(FloatOutputs { layers })
 }

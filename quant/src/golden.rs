@@ -16,7 +16,8 @@
 //! record's accumulator bound keeps the i32 sum exact, so every path computes the same bits. The
 //! integration tests compare it to a plain loop-by-loop reference on random records.
 
-use crate::network::{LANES, LayerKind, Network, Shape, TAPS};
+use crate::error::{QuantError, Result};
+use crate::network::{IMAGE_CHANNELS, LANES, Layer, LayerKind, Network, Shape, TAPS};
 use crate::record::{RecordStream, WeightRecord};
 use crate::tensor::{Tensor3, max_pool, upsample};
 
@@ -51,13 +52,24 @@ impl Fmap {
         }
     }
 
-    /// The first position where `self` and `other` differ: `(c, y, x, self, other)`.
-    pub fn first_difference(&self, other: &Fmap) -> Option<(usize, usize, usize, i32, i32)> {
+    /// The first position where `self` and `other` differ: `(c, y, x, self, other)`; maps of
+    /// different shapes are an error naming both.
+    pub fn first_difference(
+        &self,
+        other: &Fmap,
+    ) -> Result<Option<(usize, usize, usize, i32, i32)>> {
         let s = self.shape();
-        assert_eq!(s, other.shape(), "maps of different shapes");
+        if s != other.shape() {
+            return Err(QuantError::Shape {
+                what: "compared feature maps",
+                detail: format!("{s} against {}", other.shape()),
+            });
+        }
         let (a, b) = (self.to_i32(), other.to_i32());
-        let i = a.iter().zip(&b).position(|(x, y)| x != y)?;
-        Some((i / s.plane(), (i % s.plane()) / s.w, i % s.w, a[i], b[i]))
+        Ok(a.iter()
+            .zip(&b)
+            .position(|(x, y)| x != y)
+            .map(|i| (i / s.plane(), (i % s.plane()) / s.w, i % s.w, a[i], b[i])))
     }
 }
 
@@ -91,19 +103,23 @@ impl GoldenOutputs {
 const STRIP: usize = 32;
 
 /// Pre-activation integer output of one convolution: `acc >> out_shift` before clamping, for
-/// every output feature (the quantizer counts saturation on it).
-pub fn conv_pre_activation(input: &Tensor3<u8>, records: &[WeightRecord]) -> Tensor3<i32> {
-    conv_with(Kernel::detect(), input, records)
+/// every output feature (the quantizer counts saturation on it). A map of more than
+/// [`LANES`] features, more than the records hold, is an error.
+pub fn conv_pre_activation(input: &Tensor3<u8>, records: &[WeightRecord]) -> Result<Tensor3<i32>> {
+    let s = input.shape();
+    if s.c > LANES {
+        return Err(QuantError::Shape {
+            what: "convolution input",
+            detail: format!("{} features, the records hold {LANES}", s.c),
+        });
+    }
+    Ok(conv_with(Kernel::detect(), input, records))
 }
 
-/// [`conv_pre_activation`] with a chosen kernel (the unit tests run every available one).
+/// [`conv_pre_activation`] with a chosen kernel (the unit tests run every available one); the
+/// input has at most [`LANES`] features.
 fn conv_with(kernel: Kernel, input: &Tensor3<u8>, records: &[WeightRecord]) -> Tensor3<i32> {
     let s = input.shape();
-    assert!(
-        s.c <= LANES,
-        "{} input features, the records hold {LANES}",
-        s.c
-    );
     let mut out = Tensor3::zeros(Shape::new(records.len(), s.h, s.w));
     if out.data().is_empty() {
         return out;
@@ -377,29 +393,69 @@ mod x86 {
     }
 }
 
-/// Run the golden model on a `[3, 72, 88]` image.
-pub fn infer(stream: &RecordStream, image: &Tensor3<u8>) -> GoldenOutputs {
-    assert_eq!(
-        image.shape(),
-        Network::inhand().input(),
-        "image shape is checked when it is loaded"
-    );
-    GoldenOutputs {
-        layers: infer_from(stream, 0, image),
+/// Run the golden model on a `[3, 72, 88]` image; any other shape is an error naming it.
+pub fn infer(stream: &RecordStream, image: &Tensor3<u8>) -> Result<GoldenOutputs> {
+    let want = Network::inhand().input();
+    if image.shape() != want {
+        return Err(QuantError::Shape {
+            what: "golden model input",
+            detail: format!("image is {}, the network takes {want}", image.shape()),
+        });
     }
+    Ok(GoldenOutputs {
+        layers: run(stream, Network::inhand().layers(), image),
+    })
+}
+
+/// Run the network's layer program on an RGB image of any height and width the layers allow:
+/// both multiples of 4 (two 2x2 poolings, then two x2 upsamplings back to the image size) and
+/// not 0. The simulator runs configurable image sizes; this is their golden model. Each layer
+/// keeps its features; only the planes change size.
+pub fn infer_any(stream: &RecordStream, image: &Tensor3<u8>) -> Result<GoldenOutputs> {
+    let s = image.shape();
+    if s.c != IMAGE_CHANNELS || s.h == 0 || s.w == 0 || s.h % 4 != 0 || s.w % 4 != 0 {
+        return Err(QuantError::Shape {
+            what: "golden model input",
+            detail: format!(
+                "image is {s}; the layers take {IMAGE_CHANNELS} planes whose height and width \
+                 are non-zero multiples of 4"
+            ),
+        });
+    }
+    Ok(GoldenOutputs {
+        layers: run(stream, Network::inhand().layers(), image),
+    })
 }
 
 /// Run layers `first..` of the program on `input` (the output of layer `first - 1`, or the
 /// image when `first` is 0) and return their outputs. The quantizer uses it to re-run only the
-/// layers a format change affects.
-pub fn infer_from(stream: &RecordStream, first: usize, input: &Tensor3<u8>) -> Vec<Fmap> {
-    let layers = &Network::inhand().layers()[first..];
-    assert_eq!(
-        input.shape(),
-        layers[0].input,
-        "input of {}",
-        layers[0].name
-    );
+/// layers a format change affects. A `first` past the program or an input of another shape
+/// than that layer's is an error.
+pub fn infer_from(stream: &RecordStream, first: usize, input: &Tensor3<u8>) -> Result<Vec<Fmap>> {
+    let all = Network::inhand().layers();
+    let Some(layers) = all.get(first..).filter(|l| !l.is_empty()) else {
+        return Err(QuantError::Shape {
+            what: "golden model start layer",
+            detail: format!("layer {first} of a program of {} layers", all.len()),
+        });
+    };
+    if input.shape() != layers[0].input {
+        return Err(QuantError::Shape {
+            what: "golden model input",
+            detail: format!(
+                "{} takes {}, the input is {}",
+                layers[0].name,
+                layers[0].input,
+                input.shape()
+            ),
+        });
+    }
+    Ok(run(stream, layers, input))
+}
+
+/// The layers on `input`, whose planes are the first layer's or scaled alike; its features
+/// are the first layer's.
+fn run(stream: &RecordStream, layers: &[Layer], input: &Tensor3<u8>) -> Vec<Fmap> {
     let mut out: Vec<Fmap> = Vec::with_capacity(layers.len());
     for layer in layers {
         let x = match out.last() {
@@ -409,7 +465,7 @@ pub fn infer_from(stream: &RecordStream, first: usize, input: &Tensor3<u8>) -> V
         };
         let y = match layer.kind {
             LayerKind::Conv { index, relu } => {
-                let pre = conv_pre_activation(x, stream.conv(index));
+                let pre = conv_with(Kernel::detect(), x, stream.conv(index));
                 if relu {
                     Fmap::U8(pre.map(|v| v.clamp(0, 255) as u8))
                 } else {
@@ -428,18 +484,7 @@ pub fn infer_from(stream: &RecordStream, first: usize, input: &Tensor3<u8>) -> V
 mod tests {
     use super::*;
 
-    /// SplitMix64, for test data.
-    struct Rng(u64);
-
-    impl Rng {
-        fn next(&mut self) -> u64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^ (z >> 31)
-        }
-    }
+    use inhand_tests::SplitMix as Rng;
 
     fn kernels() -> Vec<Kernel> {
         #[allow(unused_mut)]
@@ -473,26 +518,26 @@ mod tests {
         ] {
             let shape = Shape::new(c, h, w);
             let data = (0..shape.len())
-                .map(|_| match rng.next() % 4 {
+                .map(|_| match rng.next_u64() % 4 {
                     0 => 0,
                     1 => 255,
-                    _ => rng.next() as u8,
+                    _ => rng.next_u64() as u8,
                 })
                 .collect();
-            let input = Tensor3::from_vec(shape, data);
+            let input = Tensor3::from_vec(shape, data).unwrap();
             let records: Vec<WeightRecord> = (0..5)
                 .map(|_| {
                     let mut r = WeightRecord {
-                        bias: rng.next() as i16 / 4,
-                        bias_shift: (rng.next() % 13) as u8,
-                        out_shift: (rng.next() % 31) as u8,
+                        bias: rng.next_u64() as i16 / 4,
+                        bias_shift: (rng.next_u64() % 13) as u8,
+                        out_shift: (rng.next_u64() % 31) as u8,
                         ..WeightRecord::default()
                     };
                     for wt in &mut r.weights[..c * TAPS] {
-                        *wt = match rng.next() % 4 {
+                        *wt = match rng.next_u64() % 4 {
                             0 => -128,
                             1 => 127,
-                            _ => rng.next() as i8,
+                            _ => rng.next_u64() as i8,
                         };
                     }
                     r

@@ -8,7 +8,9 @@
 //! - [`fixed`]: fractional-length formats, the quantized network and the f64 exact check.
 //! - [`quantize`]: range calibration and layer-wise refinement of the formats.
 //! - [`record`], [`package`]: the 112-byte record, the 43-record stream and the package file.
-//! - [`import`]: safetensors, NumPy `.npz` and ONNX readers for PyTorch weights.
+//! - [`import`]: safetensors, NumPy `.npz` (feature `npz`) and ONNX (feature `onnx`; its
+//!   exporter for tests: feature `export`) readers for PyTorch weights.
+//! - [`image`], [`io`]: PNG images and masks, size-limited reads and atomic writes.
 
 pub mod error;
 pub mod fixed;

@@ -19,9 +19,9 @@ use std::path::Path;
 use safetensors::{Dtype, SafeTensors};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{QuantError, Result};
+use crate::error::{DETAIL_ECHO, QuantError, Result, clip, clip_name};
 use crate::fixed::{ConvFormat, Formats, QuantizedNetwork};
-use crate::io::write_atomic;
+use crate::io::{limits, read_limited, write_atomic};
 use crate::network::{Network, RECORD_BYTES};
 use crate::quantize::CalibrationReport;
 use crate::record::RecordStream;
@@ -37,6 +37,7 @@ pub const NETWORK_ID: &str = "inhand-seed004-encdec-v1";
 
 /// Formats and shifts of one convolution as stored in the manifest.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(from = "LayerFields")]
 pub struct LayerManifest {
     pub name: String,
     #[serde(flatten)]
@@ -45,8 +46,40 @@ pub struct LayerManifest {
     pub out_shift: i32,
 }
 
-/// The JSON manifest of a package.
+/// A manifest layer as read: every field named, and no other (serde cannot refuse unknown
+/// fields of a struct with a flattened member, so reading goes through this one).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LayerFields {
+    name: String,
+    f_in: i32,
+    f_w: i32,
+    f_b: i32,
+    f_out: i32,
+    bias_shift: i32,
+    out_shift: i32,
+}
+
+impl From<LayerFields> for LayerManifest {
+    fn from(l: LayerFields) -> Self {
+        Self {
+            name: l.name,
+            format: ConvFormat {
+                f_in: l.f_in,
+                f_w: l.f_w,
+                f_b: l.f_b,
+                f_out: l.f_out,
+            },
+            bias_shift: l.bias_shift,
+            out_shift: l.out_shift,
+        }
+    }
+}
+
+/// The JSON manifest of a package. Unknown fields are refused here and in every part of the
+/// calibration report: a manifest this build does not fully understand is not read.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Manifest {
     pub format_version: u32,
     pub network: String,
@@ -120,7 +153,7 @@ impl Package {
 
     /// Read and verify a package file.
     pub fn load(path: &Path) -> Result<Self> {
-        let bytes = std::fs::read(path).map_err(|e| QuantError::io(path, e))?;
+        let bytes = read_limited(path, limits::PACKAGE, "inhand packages")?;
         Self::from_bytes(path, &bytes)
     }
 
@@ -160,13 +193,14 @@ impl Package {
         if manifest.network != NETWORK_ID {
             return Err(bad(format!(
                 "made for network `{}`, expected `{NETWORK_ID}`",
-                manifest.network
+                clip_name(&manifest.network)
             )));
         }
         let names: Vec<String> = st.names().into_iter().map(String::from).collect();
         if names != [STREAM_TENSOR] {
             return Err(bad(format!(
-                "tensors {names:?}, expected exactly [\"{STREAM_TENSOR}\"]"
+                "tensors {}, expected exactly [\"{STREAM_TENSOR}\"]",
+                clip(&format!("{names:?}"), DETAIL_ECHO)
             )));
         }
         let view = st.tensor(STREAM_TENSOR).map_err(|e| bad(e.to_string()))?;
@@ -193,7 +227,8 @@ impl Package {
             if l.name != spec.name {
                 return Err(bad(format!(
                     "manifest layer `{}` where `{}` was expected",
-                    l.name, spec.name
+                    clip_name(&l.name),
+                    spec.name
                 )));
             }
             if l.bias_shift != l.format.bias_shift() || l.out_shift != l.format.out_shift() {
@@ -226,6 +261,7 @@ impl Package {
                 }
             }
         }
+        check_report(&manifest).map_err(bad)?;
         let network = QuantizedNetwork {
             formats,
             stream,
@@ -235,13 +271,80 @@ impl Package {
     }
 }
 
+/// Check the calibration report against the manifest's layers: one entry per convolution in
+/// program order, with the layer's name, formats and shifts; refinement steps name a layer and
+/// one of its three formats; every accuracy is a fraction in 0..=1.
+fn check_report(m: &Manifest) -> std::result::Result<(), String> {
+    let r = &m.calibration;
+    if r.layers.len() != m.layers.len() {
+        return Err(format!(
+            "calibration report lists {} layers, the manifest {}",
+            r.layers.len(),
+            m.layers.len()
+        ));
+    }
+    for (k, (rl, ml)) in r.layers.iter().zip(&m.layers).enumerate() {
+        if rl.name != ml.name {
+            return Err(format!(
+                "calibration report layer {k} is `{}`, the manifest's is `{}`",
+                clip_name(&rl.name),
+                ml.name
+            ));
+        }
+        if rl.format != ml.format || rl.bias_shift != ml.bias_shift || rl.out_shift != ml.out_shift
+        {
+            return Err(format!(
+                "calibration report gives {} formats f_in/f_w/f_b/f_out {}/{}/{}/{} and shifts \
+                 {}/{}, the manifest {}/{}/{}/{} and {}/{}",
+                ml.name,
+                rl.format.f_in,
+                rl.format.f_w,
+                rl.format.f_b,
+                rl.format.f_out,
+                rl.bias_shift,
+                rl.out_shift,
+                ml.format.f_in,
+                ml.format.f_w,
+                ml.format.f_b,
+                ml.format.f_out,
+                ml.bias_shift,
+                ml.out_shift
+            ));
+        }
+    }
+    for (k, step) in r.refinement.iter().enumerate() {
+        if !m.layers.iter().any(|l| l.name == step.layer)
+            || !["f_w", "f_b", "f_out"].contains(&step.tensor.as_str())
+        {
+            return Err(format!(
+                "calibration report refinement step {k} changes `{}` of `{}`; expected f_w, \
+                 f_b or f_out of a layer",
+                clip_name(&step.tensor),
+                clip_name(&step.layer)
+            ));
+        }
+    }
+    let metrics = [("fixed", Some(r.fixed)), ("fixed_vs_float", Some(r.fixed_vs_float)), ("float", r.float)];
+    for (name, m) in metrics {
+        let Some(m) = m else { continue };
+        for (field, v) in [("pixel_accuracy", m.pixel_accuracy), ("iou", m.iou), ("dice", m.dice)] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(format!(
+                    "calibration report {name}.{field} is {v}, expected a fraction in 0..=1"
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Whether `path` holds a package rather than float weights: `.inhand` files always; other
 /// safetensors files when they carry the manifest key.
 pub fn is_package(path: &Path) -> Result<bool> {
     match path.extension().and_then(|e| e.to_str()) {
         Some("inhand") => Ok(true),
         Some("safetensors") => {
-            let bytes = std::fs::read(path).map_err(|e| QuantError::io(path, e))?;
+            let bytes = read_limited(path, limits::WEIGHTS, "safetensors files")?;
             Ok(SafeTensors::read_metadata(&bytes)
                 .ok()
                 .and_then(|(_, m)| m.metadata().as_ref().map(|m| m.contains_key(MANIFEST_KEY)))

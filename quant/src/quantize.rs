@@ -64,6 +64,7 @@ pub enum MaskReference {
 /// Pixel accuracy, intersection over union and Dice of predicted masks against reference
 /// masks, counted over all pixels of a set.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MaskMetrics {
     pub pixel_accuracy: f64,
     pub iou: f64,
@@ -131,6 +132,7 @@ impl std::ops::Add for MaskCounts {
 
 /// One accepted change of the refinement.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RefineStep {
     pub layer: String,
     /// `f_w`, `f_b` or `f_out`.
@@ -143,6 +145,7 @@ pub struct RefineStep {
 
 /// Per-layer findings of a quantization run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LayerReport {
     pub name: String,
     pub format: ConvFormat,
@@ -165,6 +168,7 @@ pub struct LayerReport {
 
 /// The accuracy report stored in a package's manifest and printed by `inhand quantize`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CalibrationReport {
     pub images: usize,
     pub reference: MaskReference,
@@ -258,7 +262,11 @@ impl Calibration<'_> {
             .enumerate()
             .map(|(i, s)| {
                 let outputs = match (first_layer, base) {
-                    (0, _) | (_, None) => golden::infer(&network.stream, &s.image).layers,
+                    (0, _) | (_, None) => {
+                        golden::infer(&network.stream, &s.image)
+                            .expect("the float reference checked every image's shape")
+                            .layers
+                    }
                     (first, Some(b)) => {
                         let prev = &b.outputs[i];
                         let input = match &prev[first - 1] {
@@ -266,7 +274,10 @@ impl Calibration<'_> {
                             Fmap::I8(_) => unreachable!("logits only come last"),
                         };
                         let mut out = prev[..first].to_vec();
-                        out.extend(golden::infer_from(&network.stream, first, input));
+                        out.extend(
+                            golden::infer_from(&network.stream, first, input)
+                                .expect("layer outputs of the same program"),
+                        );
                         out
                     }
                 };
@@ -345,14 +356,26 @@ pub fn quantize(
     }
     let convs = Network::inhand().convs();
     progress.stage("float reference", samples.len() as u64);
+    // The float reference refuses images of the wrong shape and activations that overflow f32,
+    // naming the image and the layer.
     let float_outputs: Vec<float::FloatOutputs> = samples
         .par_iter()
         .map(|s| {
-            let o = float::infer(weights, &s.image);
+            let o = float::infer(weights, &s.image).map_err(|e| match e {
+                QuantError::Shape { what, detail } => QuantError::Image {
+                    path: s.path.clone(),
+                    detail: format!("{what}: {detail}"),
+                },
+                e @ QuantError::ActivationOverflow { .. } => QuantError::Calibration {
+                    path: s.path.clone(),
+                    error: Box::new(e),
+                },
+                e => e,
+            });
             progress.step();
             o
         })
-        .collect();
+        .collect::<Result<_>>()?;
     // Step 1: ranges.
     let mut act = [[f32::INFINITY, f32::NEG_INFINITY]; 5];
     for out in &float_outputs {
@@ -473,7 +496,8 @@ pub fn quantize(
                     Fmap::I8(_) => unreachable!("logits only come last"),
                 }
             };
-            let pre = golden::conv_pre_activation(input, records);
+            let pre = golden::conv_pre_activation(input, records)
+                .expect("the program's maps have at most LANES features");
             let (lo, hi) = if spec.relu {
                 (i32::MIN, 255)
             } else {

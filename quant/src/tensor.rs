@@ -1,6 +1,7 @@
 //! A plain `[C, H, W]` feature map, the layout every layer of the network reads and writes
 //! (and that `--dump-dir` writes as `.npy`).
 
+use crate::error::{QuantError, Result};
 use crate::network::Shape;
 
 /// A feature map stored plane by plane, row by row: index `(c * h + y) * w + x`.
@@ -21,14 +22,23 @@ impl<T: Copy + Default> Tensor3<T> {
 }
 
 impl<T: Copy> Tensor3<T> {
-    /// Wrap `data`; panics if its length is not `shape.len()` (a programming error).
-    pub fn from_vec(shape: Shape, data: Vec<T>) -> Self {
-        assert_eq!(
-            data.len(),
-            shape.len(),
-            "tensor data does not match shape {shape}"
-        );
-        Self { shape, data }
+    /// Wrap `data`, which holds `shape.c * shape.h * shape.w` values; any other length is an
+    /// error naming both.
+    pub fn from_vec(shape: Shape, data: Vec<T>) -> Result<Self> {
+        let want = shape
+            .c
+            .checked_mul(shape.h)
+            .and_then(|n| n.checked_mul(shape.w));
+        if want != Some(data.len()) {
+            return Err(QuantError::Shape {
+                what: "tensor data",
+                detail: match want {
+                    Some(n) => format!("{} values for shape {shape}, which holds {n}", data.len()),
+                    None => format!("shape {shape} holds more values than memory can"),
+                },
+            });
+        }
+        Ok(Self { shape, data })
     }
 
     pub fn shape(&self) -> Shape {
@@ -98,7 +108,10 @@ pub fn max_pool<T: Copy + PartialOrd>(input: &Tensor3<T>) -> Tensor3<T> {
             }
         }
     }
-    Tensor3::from_vec(out_shape, out)
+    Tensor3 {
+        shape: out_shape,
+        data: out,
+    }
 }
 
 /// Nearest-neighbour upsampling by 2 on every plane.
@@ -113,7 +126,10 @@ pub fn upsample<T: Copy>(input: &Tensor3<T>) -> Tensor3<T> {
             }
         }
     }
-    Tensor3::from_vec(out_shape, out)
+    Tensor3 {
+        shape: out_shape,
+        data: out,
+    }
 }
 
 #[cfg(test)]
@@ -122,9 +138,21 @@ mod tests {
 
     #[test]
     fn pool_and_upsample() {
-        let t = Tensor3::from_vec(Shape::new(1, 2, 4), vec![1u8, 5, 2, 2, 3, 4, 9, 0]);
+        let t = Tensor3::from_vec(Shape::new(1, 2, 4), vec![1u8, 5, 2, 2, 3, 4, 9, 0]).unwrap();
         assert_eq!(max_pool(&t).data(), &[5, 9]);
-        let u = upsample(&Tensor3::from_vec(Shape::new(1, 1, 2), vec![7i8, -3]));
+        let u = upsample(&Tensor3::from_vec(Shape::new(1, 1, 2), vec![7i8, -3]).unwrap());
         assert_eq!(u.data(), &[7, 7, -3, -3, 7, 7, -3, -3]);
+    }
+
+    #[test]
+    fn from_vec_refuses_a_wrong_length() {
+        let e = Tensor3::from_vec(Shape::new(3, 2, 2), vec![0u8; 11]).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "tensor data: 11 values for shape 2x2x3, which holds 12"
+        );
+        let huge = Shape::new(usize::MAX, 2, 1);
+        let e = Tensor3::from_vec(huge, vec![0u8; 4]).unwrap_err();
+        assert!(e.to_string().contains("more values than memory can"), "{e}");
     }
 }

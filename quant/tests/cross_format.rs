@@ -39,7 +39,8 @@ fn three_formats_give_identical_packages() {
     let image = Tensor3::from_vec(
         Shape::new(3, 72, 88),
         (0..3 * 72 * 88).map(|i| (i * 31 % 256) as u8).collect(),
-    );
+    )
+    .unwrap();
     let set = [Sample {
         path: "a.png".into(),
         image,

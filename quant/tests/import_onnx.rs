@@ -10,7 +10,7 @@ use proptest::prelude::*;
 use quant::QuantError;
 use quant::float::FloatWeights;
 use quant::import::onnx::{
-    ConstantStorage, ExportOptions, TensorEncoding, UpsampleOp, export, from_bytes,
+    ConstantStorage, ExportOptions, NoOp, TensorEncoding, UpsampleOp, export, from_bytes,
 };
 
 mod common;
@@ -498,16 +498,16 @@ fn unsupported_operators_are_named() {
 
     // An unnamed node is labelled by its index and operator.
     let mut m = base.clone();
-    insert_before(&mut m, "/pool1/MaxPool", new_node("", "Dropout", &[]));
+    insert_before(&mut m, "/pool1/MaxPool", new_node("", "Neg", &[]));
     let index = graph(&mut m)
         .node
         .iter()
-        .position(|n| n.op_type == "Dropout")
+        .position(|n| n.op_type == "Neg")
         .unwrap();
     assert_node_error(
         load_model(&m),
-        &format!("#{index} Dropout"),
-        "Dropout",
+        &format!("#{index} Neg"),
+        "Neg",
         "needs MaxPool (pool1)",
     );
 
@@ -855,4 +855,115 @@ proptest! {
     fn random_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..512)) {
         let _ = load(&bytes);
     }
+}
+
+/// Identity and inference-mode Dropout nodes, as exporters leave them, are accepted before,
+/// between and after every layer (and after the Sigmoid), in every opset and storage.
+#[test]
+fn no_op_nodes_are_accepted_wherever_they_stand() {
+    let weights = uniform_weights(21);
+    let lists: [&'static [NoOp]; 4] = [
+        &[NoOp::Identity],
+        &[NoOp::Dropout],
+        &[NoOp::DropoutWithMask],
+        &[NoOp::Identity, NoOp::Dropout, NoOp::Identity, NoOp::DropoutWithMask],
+    ];
+    for opset in 11..=18 {
+        for (k, no_ops) in lists.into_iter().enumerate() {
+            let options = ExportOptions {
+                opset,
+                no_ops,
+                sigmoid: k % 2 == 1,
+                encoding: if opset % 2 == 0 {
+                    TensorEncoding::RawData
+                } else {
+                    TensorEncoding::Typed
+                },
+                ..ExportOptions::default()
+            };
+            let m = model(&weights, &options);
+            let count = graph_ref(&m)
+                .node
+                .iter()
+                .filter(|n| matches!(n.op_type.as_str(), "Identity" | "Dropout"))
+                .count();
+            // After the input and after each of the 13 (14 with Sigmoid) chain nodes.
+            assert_eq!(count, 14 + options.sigmoid as usize, "opset {opset} {no_ops:?}");
+            assert_eq!(
+                load_model(&m).unwrap_or_else(|e| panic!("opset {opset} {no_ops:?}: {e}")),
+                weights
+            );
+        }
+    }
+    // Several no-ops in a row, and an Identity straight into the graph output.
+    let options = ExportOptions {
+        no_ops: &[NoOp::Identity],
+        ..ExportOptions::default()
+    };
+    let mut m = model(&weights, &options);
+    for before in ["/conv2/Conv", "/up1/Resize"] {
+        insert_before(&mut m, before, new_node(&format!("{before}/extra"), "Identity", &[]));
+    }
+    assert_eq!(load_model(&m).unwrap(), weights);
+}
+
+#[test]
+fn dropouts_that_do_something_are_refused() {
+    let weights = uniform_weights(22);
+    let base = model(&weights, &ExportOptions::default());
+
+    // training_mode true.
+    let mut m = base.clone();
+    let mut t = TensorProto::new();
+    t.name = "train".into();
+    t.data_type = 9;
+    t.raw_data = vec![1u8].into();
+    graph(&mut m).initializer.push(t);
+    insert_before(&mut m, "/conv3/Conv", new_node("/drop", "Dropout", &["", "train"]));
+    assert_node_error(load_model(&m), "/drop", "Dropout", "training_mode initializer `train` is true");
+
+    // training_mode computed at run time.
+    let mut m = base.clone();
+    insert_before(&mut m, "/conv3/Conv", new_node("/drop", "Dropout", &["", "nowhere"]));
+    assert_node_error(
+        load_model(&m),
+        "/drop",
+        "Dropout",
+        "training_mode (input 2) `nowhere` is neither an initializer",
+    );
+
+    // The mask is used.
+    let mut m = base.clone();
+    insert_before(&mut m, "/conv3/Conv", new_node("/drop", "Dropout", &[]));
+    node_mut(&mut m, "/drop").output.push("mask".into());
+    let mut mask = graph(&mut m).output[0].clone();
+    mask.name = "mask".into();
+    graph(&mut m).output.push(mask);
+    assert_node_error(load_model(&m), "/drop", "Dropout", "mask output `mask` is used");
+
+    // Before opset 12 Dropout has no training_mode input.
+    let mut m = model(&weights, &ExportOptions { opset: 11, ..ExportOptions::default() });
+    insert_before(&mut m, "/conv3/Conv", new_node("/drop", "Dropout", &["", "x"]));
+    assert_node_error(load_model(&m), "/drop", "Dropout", "expected 1 to 1 in opset 11");
+
+    // An Identity with two inputs is not the identity.
+    let mut m = base.clone();
+    insert_before(&mut m, "/conv3/Conv", new_node("/id", "Identity", &["nowhere"]));
+    assert_node_error(load_model(&m), "/id", "Identity", "has 2 inputs, expected 1");
+}
+
+fn graph_ref(m: &ModelProto) -> &onnx_ir::GraphProto {
+    m.graph.as_ref().expect("graph")
+}
+
+/// Names and details taken from the graph are cut in messages.
+#[test]
+fn long_names_in_graphs_are_cut() {
+    let weights = uniform_weights(23);
+    let mut m = model(&weights, &ExportOptions::default());
+    let name = "n".repeat(20_000);
+    insert_before(&mut m, "/pool1/MaxPool", new_node(&name, "Tanh", &[]));
+    let msg = load_model(&m).unwrap_err().to_string();
+    assert!(msg.len() < 400, "{} bytes: {}", msg.len(), &msg[..400]);
+    assert!(msg.contains("... (20000 bytes)"), "{msg}");
 }

@@ -17,7 +17,8 @@ fn package() -> Package {
     let image = Tensor3::from_vec(
         Shape::new(3, 72, 88),
         (0..3 * 72 * 88).map(|i| (i * 7 % 251) as u8).collect(),
-    );
+    )
+    .unwrap();
     let set = [Sample {
         path: "a.png".into(),
         image,
@@ -162,4 +163,89 @@ fn verification_catches_every_inconsistency() {
     for cut in [0, 7, 8, 100, bytes.len() - 1] {
         err(&bytes[..cut]);
     }
+}
+
+/// The manifest JSON with `field: 1` added to the object at `pointer` (a JSON pointer).
+fn with_unknown_field(p: &Package, pointer: &str, field: &str) -> String {
+    let mut v = serde_json::to_value(&p.manifest).expect("json");
+    v.pointer_mut(pointer)
+        .and_then(|o| o.as_object_mut())
+        .unwrap_or_else(|| panic!("no object at {pointer}"))
+        .insert(field.into(), 1.into());
+    serde_json::to_string(&v).expect("json")
+}
+
+#[test]
+fn unknown_manifest_fields_are_refused() {
+    let p = package();
+    let stream = p.stream().to_bytes();
+    for (pointer, field) in [
+        ("", "extra"),
+        ("/layers/2", "f_extra"),
+        ("/calibration", "notes"),
+        ("/calibration/fixed", "f1"),
+        ("/calibration/layers/4", "comment"),
+        ("/calibration/layers/0/format", "f_acc"),
+    ] {
+        let m = refused(&stream, &with_unknown_field(&p, pointer, field));
+        assert!(
+            m.contains("manifest JSON") && m.contains(&format!("unknown field `{field}`")),
+            "{pointer}: {m}"
+        );
+    }
+}
+
+#[test]
+fn the_calibration_report_must_agree_with_the_layers() {
+    let p = package();
+    let stream = p.stream().to_bytes();
+    let check = |edit: &dyn Fn(&mut quant::package::Manifest), needle: &str| {
+        let mut man = p.manifest.clone();
+        edit(&mut man);
+        let m = refused(&stream, &serde_json::to_string(&man).expect("json"));
+        assert!(m.contains(needle), "{needle}: {m}");
+    };
+    check(
+        &|m| {
+            m.calibration.layers.pop();
+        },
+        "calibration report lists 4 layers, the manifest 5",
+    );
+    check(
+        &|m| m.calibration.layers.swap(1, 2),
+        "calibration report layer 1 is `conv3`, the manifest's is `conv2`",
+    );
+    check(
+        &|m| m.calibration.layers[3].format.f_out += 1,
+        "calibration report gives conv4 formats",
+    );
+    check(
+        &|m| m.calibration.layers[0].out_shift += 1,
+        "calibration report gives conv1 formats",
+    );
+    check(
+        &|m| {
+            m.calibration.refinement.push(quant::quantize::RefineStep {
+                layer: "conv9".into(),
+                tensor: "f_w".into(),
+                from: 1,
+                to: 2,
+                pixel_accuracy: 0.5,
+            })
+        },
+        "refinement step 0 changes `f_w` of `conv9`",
+    );
+    check(
+        &|m| m.calibration.fixed.iou = 1.5,
+        "calibration report fixed.iou is 1.5, expected a fraction in 0..=1",
+    );
+    // A long name taken from the file is cut in the message.
+    check(
+        &|m| m.calibration.layers[0].name = "x".repeat(10_000),
+        "... (10000 bytes)`, the manifest's is `conv1`",
+    );
+    let mut man = p.manifest.clone();
+    man.network = "n".repeat(100_000);
+    let m = refused(&stream, &serde_json::to_string(&man).expect("json"));
+    assert!(m.len() < 300, "{} bytes: {}", m.len(), &m[..300]);
 }

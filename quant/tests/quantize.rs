@@ -10,7 +10,7 @@ use quant::{QuantError, Tensor3};
 
 mod common;
 
-use common::XorShift;
+use inhand_tests::XorShift64 as XorShift;
 
 fn random_weights(seed: u64, scale: f32) -> FloatWeights {
     common::random_weights(seed, |s| scale * 1.7 / ((s.cin * 9) as f32).sqrt(), 0.05)
@@ -20,10 +20,10 @@ fn samples(seed: u64, n: usize) -> Vec<Sample> {
     let mut rng = XorShift(seed);
     (0..n)
         .map(|i| {
-            let data = (0..3 * 72 * 88).map(|_| (rng.next() >> 56) as u8).collect();
+            let data = (0..3 * 72 * 88).map(|_| (rng.next_u64() >> 56) as u8).collect();
             Sample {
                 path: format!("img{i}.png").into(),
-                image: Tensor3::from_vec(Shape::new(3, 72, 88), data),
+                image: Tensor3::from_vec(Shape::new(3, 72, 88), data).unwrap(),
                 mask: None,
             }
         })

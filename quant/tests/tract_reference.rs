@@ -110,7 +110,7 @@ fn tract_matches_float_reference_every_layer() {
         let model = load(&model_with_all_outputs(&weights, &ExportOptions::default()));
         for img in 0..2u64 {
             let image = random_image(seed * 1000 + img + 1);
-            let reference = infer(&weights, &image);
+            let reference = infer(&weights, &image).unwrap();
             let outputs = run(&model, &image);
             assert_eq!(outputs.len(), 9);
             for ((layer, ours), theirs) in net.layers().iter().zip(&reference.layers).zip(&outputs)
@@ -146,7 +146,7 @@ fn tract_logits_for_graph_outputs_as_exported() {
     let image = random_image(5);
     let outputs = run(&model, &image);
     assert_eq!(outputs.len(), 1);
-    let d = max_diff(infer(&weights, &image).logits().data(), &outputs[0]);
+    let d = max_diff(infer(&weights, &image).unwrap().logits().data(), &outputs[0]);
     println!("max |tract - float reference| on the logits: {d:e}");
     assert!(d <= TOLERANCE, "{d:e}");
     // With the Sigmoid the output is the probability of the logit.
@@ -156,7 +156,7 @@ fn tract_logits_for_graph_outputs_as_exported() {
     };
     let model = load(&export(&weights, &options));
     let probability = &run(&model, &image)[0];
-    let expected: Vec<f32> = infer(&weights, &image)
+    let expected: Vec<f32> = infer(&weights, &image).unwrap()
         .logits()
         .data()
         .iter()
@@ -171,7 +171,7 @@ fn tract_logits_for_graph_outputs_as_exported() {
 fn accepted_resize_modes_are_exact_nearest_in_tract() {
     let weights = he_weights(4242);
     let image = random_image(99);
-    let reference = infer(&weights, &image);
+    let reference = infer(&weights, &image).unwrap();
     let accepted = [
         (13, "asymmetric", "floor"),
         (13, "asymmetric", "round_prefer_floor"),
@@ -209,5 +209,51 @@ fn accepted_resize_modes_are_exact_nearest_in_tract() {
             imported.is_ok(),
             "{ctm} + {nearest}: tract difference {d:e}, importer {imported:?}"
         );
+    }
+}
+
+/// Graphs with Identity and inference-mode Dropout nodes before, between and after every
+/// layer (and after the Sigmoid): tract runs them as the identity, the importer reads the same
+/// weights from them, and tract's output equals the float reference.
+#[test]
+fn no_op_graphs_run_in_tract_as_the_reference() {
+    use quant::import::onnx::NoOp;
+    let weights = he_weights(777);
+    let image = random_image(31);
+    let reference = infer(&weights, &image).unwrap();
+    let lists: [&'static [NoOp]; 3] = [
+        &[NoOp::Identity],
+        &[NoOp::Dropout, NoOp::Identity],
+        &[NoOp::DropoutWithMask, NoOp::Dropout],
+    ];
+    for opset in [11, 13, 17] {
+        for no_ops in lists {
+            for sigmoid in [false, true] {
+                let options = ExportOptions {
+                    opset,
+                    no_ops,
+                    sigmoid,
+                    ..ExportOptions::default()
+                };
+                let bytes = export(&weights, &options);
+                let imported =
+                    quant::import::onnx::from_bytes(std::path::Path::new("m.onnx"), &bytes)
+                        .unwrap_or_else(|e| panic!("opset {opset} {no_ops:?}: {e}"));
+                assert_eq!(imported, weights);
+                let out = &run(&load(&bytes), &image)[0];
+                let want: Vec<f32> = if sigmoid {
+                    reference
+                        .logits()
+                        .data()
+                        .iter()
+                        .map(|&v| 1.0 / (1.0 + (-v).exp()))
+                        .collect()
+                } else {
+                    reference.logits().data().to_vec()
+                };
+                let d = max_diff(&want, out);
+                assert!(d <= TOLERANCE, "opset {opset} {no_ops:?} sigmoid {sigmoid}: {d:e}");
+            }
+        }
     }
 }

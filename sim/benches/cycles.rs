@@ -29,7 +29,7 @@ fn batch(c: &mut Criterion) {
     let images: Vec<Tensor3<u8>> = (0..8u8)
         .map(|i| {
             let data = image.data().iter().map(|&b| b.wrapping_add(i)).collect();
-            Tensor3::from_vec(image.shape(), data)
+            Tensor3::from_vec(image.shape(), data).unwrap()
         })
         .collect();
     let cfg = HwConfig::default();

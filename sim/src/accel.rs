@@ -212,11 +212,13 @@ impl Accelerator {
         bank.read_planes(s.output.c, n, &mut data);
         debug_assert_eq!(data.len(), s.output.len());
         match s.kind {
-            StepKind::Conv { relu: false } => Fmap::I8(Tensor3::from_vec(
-                s.output,
-                data.into_iter().map(|b| b as i8).collect(),
-            )),
-            _ => Fmap::U8(Tensor3::from_vec(s.output, data)),
+            StepKind::Conv { relu: false } => Fmap::I8(
+                Tensor3::from_vec(s.output, data.into_iter().map(|b| b as i8).collect())
+                    .expect("read back at the step's output size"),
+            ),
+            _ => Fmap::U8(
+                Tensor3::from_vec(s.output, data).expect("read back at the step's output size"),
+            ),
         }
     }
 

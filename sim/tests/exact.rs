@@ -10,7 +10,7 @@ fn assert_layers_equal(name: &str, got: &[Fmap], want: &[Fmap]) {
     assert_eq!(got.len(), want.len());
     let layers = quant::Network::inhand().layers();
     for ((g, w), l) in got.iter().zip(want).zip(layers) {
-        if let Some(d) = g.first_difference(w) {
+        if let Some(d) = g.first_difference(w).expect("layers of one program") {
             panic!(
                 "{name}: {} differs at (c, y, x, sim, golden) = {d:?}",
                 l.name

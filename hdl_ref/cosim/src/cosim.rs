@@ -98,7 +98,7 @@ fn compare(
     b: (&'static str, &[Fmap]),
 ) -> Result<()> {
     for (layer, (x, y)) in a.1.iter().zip(b.1).enumerate() {
-        if let Some((c, yy, xx, va, vb)) = x.first_difference(y) {
+        if let Some((c, yy, xx, va, vb)) = x.first_difference(y)? {
             return Err(CosimError::Output {
                 layer,
                 name: names[layer],
@@ -135,7 +135,7 @@ pub fn cosimulate(
     fault: Option<Fault>,
 ) -> Result<Cosim> {
     let link = link_rate(config)?;
-    let golden = quant::golden::infer(stream, image).layers;
+    let golden = quant::golden::infer(stream, image)?.layers;
     let t0 = Instant::now();
     let (sim, _) = sim::simulate(config, stream, image)?;
     let sim_wall = t0.elapsed();
@@ -173,13 +173,13 @@ pub fn cosimulate(
         .iter()
         .zip(steps)
         .map(|(b, s)| match s.kind {
-            StepKind::Conv { relu: false } => Fmap::I8(Tensor3::from_vec(
+            StepKind::Conv { relu: false } => Ok(Fmap::I8(Tensor3::from_vec(
                 s.output,
                 b.iter().map(|&v| v as i8).collect(),
-            )),
-            _ => Fmap::U8(Tensor3::from_vec(s.output, b.clone())),
+            )?)),
+            _ => Ok(Fmap::U8(Tensor3::from_vec(s.output, b.clone())?)),
         })
-        .collect();
+        .collect::<Result<_>>()?;
     compare(&names, ("rtl", &rtl_maps), ("golden", &golden))?;
     compare(&names, ("rtl", &rtl_maps), ("sim", &sim.outputs))?;
     for (layer, (r, s)) in rtl.timing.iter().zip(&expected_timing).enumerate() {

@@ -50,6 +50,8 @@ pub enum CosimError {
     /// The simulator refused the configuration or the input.
     #[error(transparent)]
     Sim(#[from] sim::SimError),
+    #[error(transparent)]
+    Quant(#[from] quant::QuantError),
     /// Two models disagree on a layer's output.
     #[error(
         "layer {layer} ({name}): {a} and {b} differ at plane {c}, pixel ({y}, {x}): {va} vs {vb}"

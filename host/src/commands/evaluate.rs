@@ -60,7 +60,10 @@ pub fn labelled(dir: &Path) -> Result<Vec<Sample>> {
 
 /// Predicted masks of every sample and the metrics over all of them.
 pub fn score(model: &Model, samples: &[Sample]) -> (Vec<Vec<bool>>, MaskMetrics) {
-    let masks: Vec<Vec<bool>> = samples.par_iter().map(|s| model.mask(&s.image)).collect();
+    let masks: Vec<Vec<bool>> = samples
+        .par_iter()
+        .map(|s| model.mask(&s.image))
+        .collect::<quant::Result<_>>()?;
     let counts = masks
         .iter()
         .zip(samples)

@@ -98,7 +98,7 @@ fn infer(
         Some(quant::golden::Fmap::I8(l)) => l.data().iter().map(|&v| v > threshold).collect(),
         _ => bail!("the simulation did not end with the logit layer"),
     };
-    let mcu = crate::mcu::reference::infer(&hw.mcu, loader.stream()?, threshold, &picture);
+    let mcu = crate::mcu::reference::infer(&hw.mcu, loader.stream()?, threshold, &picture)?;
     let out = Inferred {
         object,
         fpga_cycles: sim.stats.cycles,

@@ -71,7 +71,7 @@ pub fn run(a: Args) -> Result<()> {
     let image = quant::image::load_image(&a.image, a.resize.into())?;
     let (mask, kind, object, lo, hi) = match &model {
         Model::Float(w) => {
-            let out = quant::float::infer(w, &image);
+            let out = quant::float::infer(w, &image)?;
             if let Some(dir) = &a.dump_dir {
                 ensure_dir(dir)?;
                 for (i, (layer, t)) in Network::inhand()
@@ -92,7 +92,7 @@ pub fn run(a: Args) -> Result<()> {
             (out.mask(), "float32 reference", None, lo, hi)
         }
         Model::Package(p) => {
-            let out = quant::golden::infer(p.stream(), &image);
+            let out = quant::golden::infer(p.stream(), &image)?;
             if let Some(dir) = &a.dump_dir {
                 dump_fmaps(dir, &out.layers)?;
             }

@@ -80,10 +80,10 @@ impl Model {
 
     /// The segmentation mask of one image: float32 reference (sigmoid > 0.5) or golden int8
     /// model (logit > the package's threshold).
-    pub fn mask(&self, image: &quant::Tensor3<u8>) -> Vec<bool> {
-        match self {
-            Model::Float(w) => quant::float::infer(w, image).mask(),
-            Model::Package(p) => quant::golden::infer(p.stream(), image).mask(p.network.threshold),
-        }
+    pub fn mask(&self, image: &quant::Tensor3<u8>) -> quant::Result<Vec<bool>> {
+        Ok(match self {
+            Model::Float(w) => quant::float::infer(w, image)?.mask(),
+            Model::Package(p) => quant::golden::infer(p.stream(), image)?.mask(p.network.threshold),
+        })
     }
 }

@@ -101,14 +101,14 @@ pub fn run(a: Args) -> Result<()> {
     }
 
     // The simulator must equal the golden model on every layer.
-    let golden = quant::golden::infer(package.stream(), &image);
+    let golden = quant::golden::infer(package.stream(), &image)?;
     for ((layer, s), g) in Network::inhand()
         .layers()
         .iter()
         .zip(&run.outputs)
         .zip(&golden.layers)
     {
-        if let Some((c, y, x, sv, gv)) = s.first_difference(g) {
+        if let Some((c, y, x, sv, gv)) = s.first_difference(g)? {
             bail!(
                 "{image_name}: layer {} feature {c} pixel (x {x}, y {y}): simulator {sv} != golden model {gv}",
                 layer.name

@@ -49,7 +49,7 @@ pub fn run(a: Args) -> Result<()> {
     let mut accelerator = sim::Accelerator::new(&cfg).context("hardware configuration")?;
     let mut compared = 0u64;
     for s in &samples {
-        let golden: Vec<Vec<i32>> = quant::golden::infer(package.stream(), &s.image)
+        let golden: Vec<Vec<i32>> = quant::golden::infer(package.stream(), &s.image)?
             .layers
             .iter()
             .map(|l| l.to_i32())

@@ -221,6 +221,7 @@ mod tests {
             shape,
             (0..shape.len()).map(|i| (i * 37 % 251) as u8).collect(),
         )
+        .unwrap()
     }
 
     #[test]

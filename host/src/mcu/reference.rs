@@ -39,18 +39,18 @@ pub fn infer(
     stream: &RecordStream,
     threshold: i8,
     image: &Tensor3<u8>,
-) -> Reference {
-    let out = quant::golden::infer(stream, image);
+) -> quant::Result<Reference> {
+    let out = quant::golden::infer(stream, image)?;
     let mask = out.mask(threshold);
     let s = image.shape();
     let layer_ms = layer_times(model, s.w, s.h);
-    Reference {
+    Ok(Reference {
         positive_pixels: mask.iter().filter(|&&m| m).count() as u32,
         total_ms: layer_ms.iter().map(|(_, ms)| ms).sum(),
         layer_ms,
         label: sim::mcu::ESTIMATE_LABEL,
         mask,
-    }
+    })
 }
 
 #[cfg(test)]
@@ -67,8 +67,9 @@ mod tests {
         let image = Tensor3::from_vec(
             shape,
             (0..shape.len()).map(|i| (i * 13 % 256) as u8).collect(),
-        );
-        let r = infer(&McuModel::default(), &stream, 0, &image);
+        )
+        .unwrap();
+        let r = infer(&McuModel::default(), &stream, 0, &image).unwrap();
         let sim = Accelerator::new(&HwConfig::default())
             .unwrap()
             .run(&stream, &image)

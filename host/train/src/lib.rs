@@ -358,7 +358,7 @@ pub fn train(data: &Dataset, config: &TrainConfig, progress: &mut dyn Progress) 
             epoch,
             steps,
             mean_loss,
-            test: evaluate(&weights, &samples(&data.test)),
+            test: evaluate(&weights, &samples(&data.test))?,
             seconds: epoch_started.elapsed().as_secs_f64(),
         };
         progress.epoch(&summary);
@@ -380,8 +380,8 @@ pub fn train(data: &Dataset, config: &TrainConfig, progress: &mut dyn Progress) 
         threads: rayon::current_num_threads(),
         backend: "burn 0.22.1 flex (autodiff, rayon, simd), float32".into(),
         loss_per_epoch,
-        test: evaluate(&weights, &samples(&data.test)),
-        train: evaluate(&weights, &samples(&data.train)),
+        test: evaluate(&weights, &samples(&data.test))?,
+        train: evaluate(&weights, &samples(&data.train))?,
         weights_sha256: weights.fingerprint(),
     };
     Ok(Trained { weights, metrics })

@@ -32,15 +32,18 @@ impl Quality {
     }
 }
 
-/// Float32 quality of `weights` on labelled samples (samples without a mask are ignored).
-pub fn evaluate(weights: &FloatWeights, samples: &[&Sample]) -> Quality {
+/// Float32 quality of `weights` on labelled samples (samples without a mask are ignored);
+/// weights whose activations overflow f32 are an error naming the layer.
+pub fn evaluate(weights: &FloatWeights, samples: &[&Sample]) -> quant::Result<Quality> {
     let labelled: Vec<(&Sample, &[bool])> = samples
         .iter()
         .filter_map(|s| s.mask.as_deref().map(|m| (*s, m)))
         .collect();
     let counts = labelled
         .par_iter()
-        .map(|(s, truth)| MaskCounts::of(&quant::float::infer(weights, &s.image).mask(), truth))
-        .reduce(MaskCounts::default, |a, b| a + b);
-    Quality::new(labelled.len(), counts.metrics())
+        .map(|(s, truth)| {
+            quant::float::infer(weights, &s.image).map(|o| MaskCounts::of(&o.mask(), truth))
+        })
+        .try_reduce(MaskCounts::default, |a, b| Ok(a + b))?;
+    Ok(Quality::new(labelled.len(), counts.metrics()))
 }

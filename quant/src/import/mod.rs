@@ -9,8 +9,15 @@
 //!
 //! The same weights through any of them give the same [`FloatWeights`] and therefore identical
 //! packages.
+//!
+//! safetensors is always read; the `.npz` and ONNX readers sit behind the crate features `npz`
+//! and `onnx`, so that crates which only run the network (the simulator, the co-simulation)
+//! do not build a zip reader or protobuf. A build without a format's feature refuses such a
+//! file with [`QuantError::FormatDisabled`], naming the file and the feature.
 
+#[cfg(feature = "npz")]
 pub mod npz;
+#[cfg(feature = "onnx")]
 pub mod onnx;
 pub mod safetensors;
 
@@ -18,6 +25,7 @@ use std::path::Path;
 
 use crate::error::{QuantError, Result};
 use crate::float::FloatWeights;
+use crate::io::{limits, read_limited};
 
 /// The weight file formats [`load`] understands.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -42,14 +50,81 @@ impl WeightFormat {
             _ => Err(QuantError::UnknownWeightFormat { path: path.into() }),
         }
     }
+
+    /// Name of the format in messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Safetensors => "safetensors",
+            Self::Npz => "NumPy .npz",
+            Self::Onnx => "ONNX",
+        }
+    }
+
+    /// The crate feature that builds this format's reader (`None`: always built).
+    pub fn feature(self) -> Option<&'static str> {
+        match self {
+            Self::Safetensors => None,
+            Self::Npz => Some("npz"),
+            Self::Onnx => Some("onnx"),
+        }
+    }
+
+    /// Whether this build reads the format.
+    pub fn is_enabled(self) -> bool {
+        match self {
+            Self::Safetensors => true,
+            Self::Npz => cfg!(feature = "npz"),
+            Self::Onnx => cfg!(feature = "onnx"),
+        }
+    }
 }
 
-/// Load float weights from a `.safetensors`, `.npz` or `.onnx` file.
+/// Load float weights from a `.safetensors`, `.npz` or `.onnx` file (at most
+/// [`limits::WEIGHTS`] bytes). The format's feature is checked before the file is read.
 pub fn load(path: &Path) -> Result<FloatWeights> {
-    let bytes = std::fs::read(path).map_err(|e| QuantError::io(path, e))?;
-    match WeightFormat::from_path(path)? {
+    let format = WeightFormat::from_path(path)?;
+    if let (false, Some(feature)) = (format.is_enabled(), format.feature()) {
+        return Err(QuantError::FormatDisabled {
+            path: path.into(),
+            format: format.name(),
+            feature,
+        });
+    }
+    let bytes = read_limited(path, limits::WEIGHTS, "float weights")?;
+    match format {
         WeightFormat::Safetensors => safetensors::from_bytes(path, &bytes),
+        #[cfg(feature = "npz")]
         WeightFormat::Npz => npz::from_bytes(path, &bytes),
+        #[cfg(feature = "onnx")]
         WeightFormat::Onnx => onnx::from_bytes(path, &bytes),
+        #[cfg(not(all(feature = "npz", feature = "onnx")))]
+        _ => unreachable!("disabled formats are refused above"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A format whose reader is not built is refused naming the file and the feature; the
+    /// file is not even opened (it does not exist here).
+    #[test]
+    fn disabled_formats_name_the_feature() {
+        for (name, format) in [("w.npz", WeightFormat::Npz), ("w.onnx", WeightFormat::Onnx)] {
+            let err = load(Path::new(name)).unwrap_err();
+            if format.is_enabled() {
+                assert!(matches!(err, QuantError::Io { .. }), "{err}");
+            } else {
+                let feature = format.feature().unwrap();
+                assert_eq!(
+                    err.to_string(),
+                    format!(
+                        "{name}: reading {} weights needs quant's `{feature}` feature, which \
+                         this build leaves out (rebuild with `--features quant/{feature}`)",
+                        format.name()
+                    )
+                );
+            }
+        }
     }
 }

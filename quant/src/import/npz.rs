@@ -33,7 +33,7 @@ use std::path::Path;
 use npyz::WriterBuilder;
 use npyz::zip;
 
-use crate::error::{QuantError, Result};
+use crate::error::{QuantError, Result, clip_name};
 use crate::float::{FloatWeights, NamedTensor, bias_name, weight_name};
 use crate::io::write_atomic;
 use crate::network::Network;
@@ -71,7 +71,7 @@ pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<FloatWeights> {
         let Some((_, shape)) = expected.iter().find(|(n, _)| *n == name) else {
             return Err(QuantError::UnexpectedTensor {
                 path: path.into(),
-                name,
+                name: clip_name(&name).into_owned(),
             });
         };
         if tensors.iter().any(|t| t.name == name) {

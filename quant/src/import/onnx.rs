@@ -63,9 +63,10 @@
 //! Any byte string gives `Ok` or an `Err`; the reader never panics and allocates only what the
 //! file's own tensors hold.
 //!
-//! [`export`] writes this graph in the shapes the tests and users need (opset, Resize or
-//! Upsample, scales as initializer or `Constant`, raw or typed tensor data, optional Sigmoid),
-//! with the NCHW float input `image` of shape `[1, 3, 72, 88]`.
+//! With the `export` feature, [`export()`] writes this graph in the shapes the tests need
+//! (opset, Resize or Upsample, scales as initializer or `Constant`, raw or typed tensor data,
+//! optional Sigmoid, no-op nodes between the layers), with the NCHW float input `image` of
+//! shape `[1, 3, 72, 88]`.
 
 use std::borrow::Cow;
 use std::collections::HashMap;
@@ -76,7 +77,14 @@ use onnx_ir::{
     ValueInfoProto,
 };
 
-use crate::error::{QuantError, Result};
+#[cfg(feature = "export")]
+mod export;
+#[cfg(feature = "export")]
+pub use export::{
+    ConstantStorage, ExportOptions, INPUT_NAME, NoOp, TensorEncoding, UpsampleOp, export,
+};
+
+use crate::error::{DETAIL_ECHO, QuantError, Result, clip, clip_name};
 use crate::float::{FloatWeights, NamedTensor, bias_name, weight_name};
 use crate::network::{ConvSpec, LayerKind, Network, Shape};
 
@@ -91,6 +99,7 @@ const FORMAT: &str = "ONNX";
 const DT_FLOAT: i32 = 1;
 const DT_INT32: i32 = 6;
 const DT_INT64: i32 = 7;
+const DT_BOOL: i32 = 9;
 const DT_DOUBLE: i32 = 11;
 
 /// Name of an ONNX element type for messages.
@@ -251,6 +260,21 @@ fn decode(t: &TensorProto) -> Result<Const, String> {
             };
             ConstData::I64(values)
         }
+        DT_BOOL => {
+            // One byte per value in raw_data, or int32_data (the ONNX convention for bool).
+            let values: Vec<i64> = if !raw.is_empty() || typed == 0 {
+                if raw.len() != n {
+                    return Err(count_mismatch(raw.len(), "raw bytes"));
+                }
+                raw.iter().map(|&b| (b != 0) as i64).collect()
+            } else {
+                if t.int32_data.len() != n || typed != 1 {
+                    return Err(count_mismatch(t.int32_data.len(), "int32_data values"));
+                }
+                t.int32_data.iter().map(|&v| (v != 0) as i64).collect()
+            };
+            ConstData::I64(values)
+        }
         other => return Err(format!("has element type {}", dtype_name(other))),
     };
     Ok(Const { dims, data })
@@ -259,9 +283,9 @@ fn decode(t: &TensorProto) -> Result<Const, String> {
 /// Display name of node `index`: its name, or `#index op` when unnamed.
 fn node_label(index: usize, node: &NodeProto) -> String {
     if node.name.is_empty() {
-        format!("#{index} {}", node.op_type)
+        format!("#{index} {}", clip_name(&node.op_type))
     } else {
-        node.name.clone()
+        clip_name(&node.name).into_owned()
     }
 }
 
@@ -301,11 +325,12 @@ struct NodeCheck<'a> {
 
 impl<'a> NodeCheck<'a> {
     fn err(&self, detail: impl Into<String>) -> QuantError {
+        let detail: String = detail.into();
         QuantError::OnnxNode {
             path: self.path.into(),
             node: node_label(self.index, self.node),
-            op: self.node.op_type.clone(),
-            detail: detail.into(),
+            op: clip_name(&self.node.op_type).into_owned(),
+            detail: clip(&detail, DETAIL_ECHO).into_owned(),
         }
     }
 
@@ -437,9 +462,10 @@ struct Reader<'a> {
 
 impl<'a> Reader<'a> {
     fn graph_err(path: &Path, detail: impl Into<String>) -> QuantError {
+        let detail: String = detail.into();
         QuantError::OnnxGraph {
             path: path.into(),
-            detail: detail.into(),
+            detail: clip(&detail, DETAIL_ECHO).into_owned(),
         }
     }
 
@@ -546,7 +572,7 @@ impl<'a> Reader<'a> {
         let input = self.image_input()?;
         let net = Network::inhand();
         let specs = net.convs();
-        let mut cur: &'a str = input;
+        let mut cur: String = input.to_owned();
         let mut shape = net.input();
         let mut after = "the graph input".to_owned();
         let mut tensors = Vec::with_capacity(10);
@@ -554,52 +580,54 @@ impl<'a> Reader<'a> {
             match layer.kind {
                 LayerKind::Conv { index, relu } => {
                     let spec = &specs[index];
-                    let i = self.next(cur, "Conv", &after, spec.name)?;
+                    let i = self.next(&cur, "Conv", &after, spec.name)?;
                     let (w, b) = self.conv(i, spec, shape)?;
                     tensors.push(w);
                     tensors.push(b);
-                    cur = &self.graph.node[i].output[0];
+                    cur.clone_from(&self.graph.node[i].output[0]);
                     after = format!("{} ({})", node_label(i, &self.graph.node[i]), spec.name);
                     if relu {
-                        let i = self.next(cur, "Relu", &after, &format!("{}'s ReLU", spec.name))?;
+                        let i = self.next(&cur, "Relu", &after, &format!("{}'s ReLU", spec.name))?;
                         let check = self.check(i);
                         check.arity(1, 1)?;
                         check.attributes(&[])?;
-                        cur = &self.graph.node[i].output[0];
+                        cur.clone_from(&self.graph.node[i].output[0]);
                         after = format!("{} ({}'s ReLU)", node_label(i, check.node), spec.name);
                     }
                 }
                 LayerKind::MaxPool => {
-                    let i = self.next(cur, "MaxPool", &after, layer.name)?;
+                    let i = self.next(&cur, "MaxPool", &after, layer.name)?;
                     self.max_pool(i)?;
-                    cur = &self.graph.node[i].output[0];
+                    cur.clone_from(&self.graph.node[i].output[0]);
                     after = format!("{} ({})", node_label(i, &self.graph.node[i]), layer.name);
                 }
                 LayerKind::Upsample => {
-                    let i = self.next(cur, "Resize", &after, layer.name)?;
+                    let i = self.next(&cur, "Resize", &after, layer.name)?;
                     match self.graph.node[i].op_type.as_str() {
                         "Resize" => self.resize(i, shape)?,
                         _ => self.upsample(i)?,
                     }
-                    cur = &self.graph.node[i].output[0];
+                    cur.clone_from(&self.graph.node[i].output[0]);
                     after = format!("{} ({})", node_label(i, &self.graph.node[i]), layer.name);
                 }
             }
             shape = layer.output;
         }
         // An optional Sigmoid turns the logit into a probability; the weights are the same.
-        if let Some(cons) = self.consumers.get(cur)
+        (cur, after) = self.skip_no_ops(&cur, &after)?;
+        if let Some(cons) = self.consumers.get(cur.as_str())
             && let [(i, 0)] = cons[..]
             && self.graph.node[i].op_type == "Sigmoid"
         {
-            let i = self.next(cur, "Sigmoid", &after, "the optional Sigmoid")?;
+            let i = self.next(&cur, "Sigmoid", &after, "the optional Sigmoid")?;
             let check = self.check(i);
             check.arity(1, 1)?;
             check.attributes(&[])?;
-            cur = &self.graph.node[i].output[0];
+            cur.clone_from(&self.graph.node[i].output[0]);
             after = format!("{} (Sigmoid)", node_label(i, check.node));
+            (cur, after) = self.skip_no_ops(&cur, &after)?;
         }
-        if let Some(cons) = self.consumers.get(cur) {
+        if let Some(cons) = self.consumers.get(cur.as_str()) {
             let (i, _) = cons[0];
             return Err(self.check(i).err(format!(
                 "follows {after}, which ends the network (conv5's logit or its Sigmoid); \
@@ -607,7 +635,7 @@ impl<'a> Reader<'a> {
             )));
         }
         let outputs: Vec<&str> = self.graph.output.iter().map(|o| o.name.as_str()).collect();
-        if outputs != [cur] {
+        if outputs != [cur.as_str()] {
             return Err(self.graph_error(format!(
                 "graph outputs are {outputs:?}; expected only `{cur}`, the output of {after}"
             )));
@@ -624,6 +652,96 @@ impl<'a> Reader<'a> {
             ));
         }
         Ok(tensors)
+    }
+
+    /// Follow `cur` through the no-op nodes exporters leave in graphs (`Identity`, `Dropout`
+    /// in inference mode) that are its only consumer; returns the value the chain continues
+    /// with and the description of where it comes from.
+    fn skip_no_ops(&mut self, cur: &str, after: &str) -> Result<(String, String)> {
+        let (mut cur, mut after) = (cur.to_owned(), after.to_owned());
+        loop {
+            if self.graph.output.iter().any(|o| o.name == cur) {
+                return Ok((cur, after));
+            }
+            let Some(&[(i, 0)]) = self.consumers.get(cur.as_str()).map(Vec::as_slice) else {
+                return Ok((cur, after));
+            };
+            let node = &self.graph.node[i];
+            let check = self.check(i);
+            match node.op_type.as_str() {
+                "Identity" => {
+                    check.arity(1, 1)?;
+                    check.attributes(&[])?;
+                }
+                "Dropout" => self.dropout(i)?,
+                _ => return Ok((cur, after)),
+            }
+            if self.visited[i] {
+                return Err(check.err("is reached twice: the graph has a cycle"));
+            }
+            self.visited[i] = true;
+            cur.clone_from(&node.output[0]);
+            after = format!("{} ({}, a no-op)", node_label(i, node), node.op_type);
+        }
+    }
+
+    /// A `Dropout` that is the identity: inference mode (no `training_mode` input, or a
+    /// constant false one; before opset 12 Dropout has no such input and always is) with its
+    /// optional `mask` output unused. The ratio does not matter in inference mode.
+    fn dropout(&self, i: usize) -> Result<()> {
+        let check = self.check(i);
+        let node = check.node;
+        use AttrKind::*;
+        if self.opset < 12 {
+            check.attributes(&[("ratio", Float)])?;
+        } else {
+            check.attributes(&[("seed", Int)])?;
+        }
+        let max_inputs = if self.opset < 12 { 1 } else { 3 };
+        let inputs = node.input.iter().rposition(|n| !n.is_empty()).map_or(0, |p| p + 1);
+        if inputs == 0 || inputs > max_inputs {
+            return Err(check.err(format!(
+                "has {inputs} inputs, expected 1 to {max_inputs} in opset {}",
+                self.opset
+            )));
+        }
+        match node.output.as_slice() {
+            [out] | [out, _] if !out.is_empty() => {}
+            outs => {
+                return Err(check.err(format!(
+                    "has {} outputs, expected the output and an optional mask",
+                    outs.len()
+                )));
+            }
+        }
+        if let Some(mask) = node.output.get(1).filter(|m| !m.is_empty())
+            && (self.consumers.contains_key(mask.as_str())
+                || self.graph.output.iter().any(|o| o.name == *mask))
+        {
+            return Err(check.err(format!(
+                "its mask output `{}` is used, so the Dropout is not a no-op",
+                clip_name(mask)
+            )));
+        }
+        self.constant(i, 1, "ratio")?;
+        if let Some((from, c)) = self.constant(i, 2, "training_mode")? {
+            let ConstData::I64(v) = &c.data else {
+                return Err(check.err(format!("training_mode {from} is not a boolean")));
+            };
+            if !c.dims.is_empty() || v.len() != 1 {
+                return Err(check.err(format!(
+                    "training_mode {from} has shape {:?}, expected a scalar",
+                    c.dims
+                )));
+            }
+            if v[0] != 0 {
+                return Err(check.err(format!(
+                    "training_mode {from} is true: a training-mode Dropout drops activations \
+                     at random"
+                )));
+            }
+        }
+        Ok(())
     }
 
     /// The single image input and its type.
@@ -695,6 +813,8 @@ impl<'a> Reader<'a> {
     /// The node that consumes `cur`, which must be its only consumer, take it as its first
     /// input and be of type `op` (`Resize` also admits `Upsample`).
     fn next(&mut self, cur: &str, op: &str, after: &str, role: &str) -> Result<usize> {
+        let (cur, after) = self.skip_no_ops(cur, after)?;
+        let (cur, after) = (cur.as_str(), after.as_str());
         let cons = self.consumers.get(cur).map(Vec::as_slice).unwrap_or(&[]);
         if self.graph.output.iter().any(|o| o.name == cur) {
             return Err(self.graph_error(format!(
@@ -1135,403 +1255,4 @@ fn constant_value<'a>(check: &NodeCheck<'a>) -> Result<Cow<'a, TensorProto>> {
         }
     }
     Ok(Cow::Owned(t))
-}
-
-/// How the graph upsamples.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum UpsampleOp {
-    /// `Resize` (opsets 11+), what current torch writes.
-    Resize,
-    /// The deprecated `Upsample` with its scales as input 1 (Upsample-9).
-    Upsample,
-    /// The deprecated `Upsample` with a `scales` attribute (Upsample-7).
-    UpsampleAttribute,
-}
-
-/// How tensor values are stored.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum TensorEncoding {
-    /// Little-endian bytes in `raw_data` (torch's choice).
-    RawData,
-    /// The typed fields `float_data` / `int64_data`.
-    Typed,
-}
-
-/// Where a constant lives.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ConstantStorage {
-    /// A graph initializer.
-    Initializer,
-    /// The output of a `Constant` node (with a `value` tensor attribute).
-    ConstantNode,
-}
-
-/// The shape of the graph [`export`] writes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct ExportOptions {
-    /// Default-domain opset imported (written as given, even outside what the reader accepts).
-    pub opset: i64,
-    pub upsample: UpsampleOp,
-    pub encoding: TensorEncoding,
-    /// End with a `Sigmoid` (probability output) instead of the raw logit.
-    pub sigmoid: bool,
-    /// Storage of convolution weights and biases.
-    pub weights: ConstantStorage,
-    /// Storage of the upsampling scales / sizes (and roi).
-    pub scales: ConstantStorage,
-    /// Resize: give `sizes` (`[1, 12, 2H, 2W]`) instead of `scales`.
-    pub resize_sizes: bool,
-    /// Resize `coordinate_transformation_mode`.
-    pub coordinate_transformation_mode: &'static str,
-    /// Resize `nearest_mode`.
-    pub nearest_mode: &'static str,
-}
-
-impl Default for ExportOptions {
-    /// What `torch.onnx.export(model, x, f, opset_version=17)` writes for the network.
-    fn default() -> Self {
-        Self {
-            opset: 17,
-            upsample: UpsampleOp::Resize,
-            encoding: TensorEncoding::RawData,
-            sigmoid: false,
-            weights: ConstantStorage::Initializer,
-            scales: ConstantStorage::Initializer,
-            resize_sizes: false,
-            coordinate_transformation_mode: "asymmetric",
-            nearest_mode: "floor",
-        }
-    }
-}
-
-/// Name of the graph input [`export`] writes.
-pub const INPUT_NAME: &str = "image";
-
-fn attr_ints(name: &str, v: &[i64]) -> AttributeProto {
-    let mut a = AttributeProto::new();
-    a.name = name.into();
-    a.type_ = AttributeType::INTS.into();
-    a.ints = v.to_vec();
-    a
-}
-
-fn attr_int(name: &str, v: i64) -> AttributeProto {
-    let mut a = AttributeProto::new();
-    a.name = name.into();
-    a.type_ = AttributeType::INT.into();
-    a.i = v;
-    a
-}
-
-fn attr_float(name: &str, v: f32) -> AttributeProto {
-    let mut a = AttributeProto::new();
-    a.name = name.into();
-    a.type_ = AttributeType::FLOAT.into();
-    a.f = v;
-    a
-}
-
-fn attr_floats(name: &str, v: &[f32]) -> AttributeProto {
-    let mut a = AttributeProto::new();
-    a.name = name.into();
-    a.type_ = AttributeType::FLOATS.into();
-    a.floats = v.to_vec();
-    a
-}
-
-fn attr_string(name: &str, v: &str) -> AttributeProto {
-    let mut a = AttributeProto::new();
-    a.name = name.into();
-    a.type_ = AttributeType::STRING.into();
-    a.s = v.as_bytes().to_vec().into();
-    a
-}
-
-fn float_tensor(name: &str, dims: &[usize], data: &[f32], encoding: TensorEncoding) -> TensorProto {
-    let mut t = TensorProto::new();
-    t.name = name.into();
-    t.data_type = DT_FLOAT;
-    t.dims = dims.iter().map(|&d| d as i64).collect();
-    match encoding {
-        TensorEncoding::RawData => {
-            t.raw_data = data
-                .iter()
-                .flat_map(|v| v.to_le_bytes())
-                .collect::<Vec<u8>>()
-                .into();
-        }
-        TensorEncoding::Typed => t.float_data = data.to_vec(),
-    }
-    t
-}
-
-fn int64_tensor(name: &str, data: &[i64], encoding: TensorEncoding) -> TensorProto {
-    let mut t = TensorProto::new();
-    t.name = name.into();
-    t.data_type = DT_INT64;
-    t.dims = vec![data.len() as i64];
-    match encoding {
-        TensorEncoding::RawData => {
-            t.raw_data = data
-                .iter()
-                .flat_map(|v| v.to_le_bytes())
-                .collect::<Vec<u8>>()
-                .into();
-        }
-        TensorEncoding::Typed => t.int64_data = data.to_vec(),
-    }
-    t
-}
-
-fn value_info(name: &str, dims: &[usize]) -> ValueInfoProto {
-    let mut v = ValueInfoProto::new();
-    v.name = name.into();
-    let tt = v.type_.mut_or_insert_default().mut_tensor_type();
-    tt.elem_type = DT_FLOAT;
-    let shape = tt.shape.mut_or_insert_default();
-    for &d in dims {
-        shape.dim.push(Default::default());
-        shape
-            .dim
-            .last_mut()
-            .expect("just pushed")
-            .set_dim_value(d as i64);
-    }
-    v
-}
-
-fn node(
-    name: &str,
-    op: &str,
-    inputs: &[&str],
-    output: &str,
-    attrs: Vec<AttributeProto>,
-) -> NodeProto {
-    let mut n = NodeProto::new();
-    n.name = name.into();
-    n.op_type = op.into();
-    n.input = inputs.iter().map(|s| s.to_string()).collect();
-    n.output = vec![output.into()];
-    n.attribute = attrs;
-    n
-}
-
-/// The IR version an exporter of that era wrote with the opset.
-fn ir_version(opset: i64) -> i64 {
-    match opset {
-        ..=8 => 3,
-        9 => 4,
-        10 => 5,
-        11 => 6,
-        12..=14 => 7,
-        15..=18 => 8,
-        19..=20 => 9,
-        _ => 10,
-    }
-}
-
-/// Graph under construction: constants go to initializers or Constant nodes.
-struct Builder {
-    graph: GraphProto,
-}
-
-impl Builder {
-    fn constant(&mut self, storage: ConstantStorage, tensor: TensorProto) -> String {
-        let name = tensor.name.clone();
-        match storage {
-            ConstantStorage::Initializer => self.graph.initializer.push(tensor),
-            ConstantStorage::ConstantNode => {
-                let mut a = AttributeProto::new();
-                a.name = "value".into();
-                a.type_ = AttributeType::TENSOR.into();
-                let mut t = tensor;
-                t.name = String::new();
-                a.t = Some(t).into();
-                let n = node(&format!("{name}/Constant"), "Constant", &[], &name, vec![a]);
-                self.graph.node.push(n);
-            }
-        }
-        name
-    }
-}
-
-/// Write the network with these weights as an ONNX model (see [`ExportOptions`]).
-pub fn export(weights: &FloatWeights, options: &ExportOptions) -> Vec<u8> {
-    let net = Network::inhand();
-    let specs = net.convs();
-    let mut b = Builder {
-        graph: GraphProto::new(),
-    };
-    b.graph.name = "inhand".into();
-    let s = net.input();
-    b.graph
-        .input
-        .push(value_info(INPUT_NAME, &[1, s.c, s.h, s.w]));
-    let enc = options.encoding;
-    let mut cur = INPUT_NAME.to_owned();
-    for layer in net.layers() {
-        match layer.kind {
-            LayerKind::Conv { index, relu } => {
-                let spec = &specs[index];
-                let p = weights.conv(index);
-                let w = b.constant(
-                    options.weights,
-                    float_tensor(
-                        &weight_name(spec),
-                        &[spec.cout, spec.cin, 3, 3],
-                        &p.weight,
-                        enc,
-                    ),
-                );
-                let bias = b.constant(
-                    options.weights,
-                    float_tensor(&bias_name(spec), &[spec.cout], &p.bias, enc),
-                );
-                let out = format!("/{}/Conv_output_0", spec.name);
-                b.graph.node.push(node(
-                    &format!("/{}/Conv", spec.name),
-                    "Conv",
-                    &[&cur, &w, &bias],
-                    &out,
-                    vec![
-                        attr_ints("dilations", &[1, 1]),
-                        attr_int("group", 1),
-                        attr_ints("kernel_shape", &[3, 3]),
-                        attr_ints("pads", &[1, 1, 1, 1]),
-                        attr_ints("strides", &[1, 1]),
-                    ],
-                ));
-                cur = out;
-                if relu {
-                    let out = format!("/{}/Relu_output_0", spec.name);
-                    b.graph.node.push(node(
-                        &format!("/{}/Relu", spec.name),
-                        "Relu",
-                        &[&cur],
-                        &out,
-                        vec![],
-                    ));
-                    cur = out;
-                }
-            }
-            LayerKind::MaxPool => {
-                let out = format!("/{}/MaxPool_output_0", layer.name);
-                b.graph.node.push(node(
-                    &format!("/{}/MaxPool", layer.name),
-                    "MaxPool",
-                    &[&cur],
-                    &out,
-                    vec![
-                        attr_int("ceil_mode", 0),
-                        attr_ints("kernel_shape", &[2, 2]),
-                        attr_ints("pads", &[0, 0, 0, 0]),
-                        attr_ints("strides", &[2, 2]),
-                    ],
-                ));
-                cur = out;
-            }
-            LayerKind::Upsample => {
-                let scales = [1.0f32, 1.0, 2.0, 2.0];
-                let o = layer.output;
-                match options.upsample {
-                    UpsampleOp::Resize => {
-                        let out = format!("/{}/Resize_output_0", layer.name);
-                        let roi = if options.opset <= 12 {
-                            b.constant(
-                                options.scales,
-                                float_tensor(&format!("{}.roi", layer.name), &[0], &[], enc),
-                            )
-                        } else {
-                            String::new()
-                        };
-                        let mut inputs = vec![cur.clone(), roi];
-                        if options.resize_sizes {
-                            let sizes = [1, o.c, o.h, o.w].map(|d| d as i64);
-                            let name = b.constant(
-                                options.scales,
-                                int64_tensor(&format!("{}.sizes", layer.name), &sizes, enc),
-                            );
-                            let empty = if options.opset <= 12 {
-                                b.constant(
-                                    options.scales,
-                                    float_tensor(&format!("{}.scales", layer.name), &[0], &[], enc),
-                                )
-                            } else {
-                                String::new()
-                            };
-                            inputs.extend([empty, name]);
-                        } else {
-                            inputs.push(b.constant(
-                                options.scales,
-                                float_tensor(&format!("{}.scales", layer.name), &[4], &scales, enc),
-                            ));
-                        }
-                        let inputs: Vec<&str> = inputs.iter().map(String::as_str).collect();
-                        b.graph.node.push(node(
-                            &format!("/{}/Resize", layer.name),
-                            "Resize",
-                            &inputs,
-                            &out,
-                            vec![
-                                attr_string(
-                                    "coordinate_transformation_mode",
-                                    options.coordinate_transformation_mode,
-                                ),
-                                attr_float("cubic_coeff_a", -0.75),
-                                attr_string("mode", "nearest"),
-                                attr_string("nearest_mode", options.nearest_mode),
-                            ],
-                        ));
-                        cur = out;
-                    }
-                    UpsampleOp::Upsample | UpsampleOp::UpsampleAttribute => {
-                        let out = format!("/{}/Upsample_output_0", layer.name);
-                        let mut attrs = vec![attr_string("mode", "nearest")];
-                        let mut inputs = vec![cur.clone()];
-                        if options.upsample == UpsampleOp::Upsample {
-                            inputs.push(b.constant(
-                                options.scales,
-                                float_tensor(&format!("{}.scales", layer.name), &[4], &scales, enc),
-                            ));
-                        } else {
-                            attrs.push(attr_floats("scales", &scales));
-                        }
-                        let inputs: Vec<&str> = inputs.iter().map(String::as_str).collect();
-                        b.graph.node.push(node(
-                            &format!("/{}/Upsample", layer.name),
-                            "Upsample",
-                            &inputs,
-                            &out,
-                            attrs,
-                        ));
-                        cur = out;
-                    }
-                }
-            }
-        }
-    }
-    let output = if options.sigmoid {
-        b.graph
-            .node
-            .push(node("/Sigmoid", "Sigmoid", &[&cur], "probability", vec![]));
-        "probability".to_owned()
-    } else {
-        // Rename the last Conv's output to the graph output name.
-        let last = b.graph.node.last_mut().expect("the network has nodes");
-        last.output[0] = "logits".into();
-        "logits".to_owned()
-    };
-    b.graph.output.push(value_info(&output, &[1, 1, s.h, s.w]));
-    let mut model = ModelProto::new();
-    model.ir_version = ir_version(options.opset);
-    model.producer_name = "inhand-quant".into();
-    model.producer_version = env!("CARGO_PKG_VERSION").into();
-    model.opset_import.push(Default::default());
-    let o = model.opset_import.last_mut().expect("just pushed");
-    o.domain = String::new();
-    o.version = options.opset;
-    model.graph = Some(b.graph).into();
-    model
-        .write_to_bytes()
-        .expect("serializing an in-memory ONNX model")
 }

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use safetensors::{Dtype, SafeTensors};
 
-use crate::error::{QuantError, Result};
+use crate::error::{QuantError, Result, clip_name};
 use crate::float::{FloatWeights, NamedTensor};
 use crate::io::write_atomic;
 
@@ -31,7 +31,7 @@ pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<FloatWeights> {
             other => {
                 return Err(QuantError::TensorDtype {
                     path: path.into(),
-                    name,
+                    name: clip_name(&name).into_owned(),
                     found: format!("{other:?}"),
                 });
             }
