@@ -377,13 +377,20 @@ fn accumulator_next_to_the_bound() {
         out_shift: 31,
     };
     assert!(pos.accumulator_bound() < ACC_LIMIT);
-    assert_eq!(golden::conv_pre_activation(&input, &[pos]).unwrap().get(0, 1, 1), 0);
+    assert_eq!(
+        golden::conv_pre_activation(&input, &[pos])
+            .unwrap()
+            .get(0, 1, 1),
+        0
+    );
     pos.out_shift = 0;
     pos.bias_shift = 15;
     pos.bias = i16::MAX;
     assert!(pos.accumulator_bound() < ACC_LIMIT);
     assert_eq!(
-        golden::conv_pre_activation(&input, &[pos]).unwrap().get(0, 1, 1),
+        golden::conv_pre_activation(&input, &[pos])
+            .unwrap()
+            .get(0, 1, 1),
         108 * 127 * 255 + (32767 << 15)
     );
     // Negative: -108 * 128 * 255 - 2^30 + 2^29 = -540,396,032, floor(/2^30) = -1.
@@ -394,10 +401,17 @@ fn accumulator_next_to_the_bound() {
         out_shift: 30,
     };
     assert!(neg.accumulator_bound() < ACC_LIMIT);
-    assert_eq!(golden::conv_pre_activation(&input, &[neg]).unwrap().get(0, 1, 1), -1);
+    assert_eq!(
+        golden::conv_pre_activation(&input, &[neg])
+            .unwrap()
+            .get(0, 1, 1),
+        -1
+    );
     neg.out_shift = 0;
     assert_eq!(
-        golden::conv_pre_activation(&input, &[neg]).unwrap().get(0, 1, 1),
+        golden::conv_pre_activation(&input, &[neg])
+            .unwrap()
+            .get(0, 1, 1),
         -108 * 128 * 255 - (1 << 30)
     );
     for r in [pos, neg] {

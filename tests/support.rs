@@ -136,8 +136,11 @@ pub fn seeded_stream(seed: u64) -> RecordStream {
 pub fn seeded_image(seed: u64, h: usize, w: usize) -> Tensor3<u8> {
     let mut rng = XorShift64Star(seed.wrapping_mul(31) | 1);
     let shape = Shape::new(quant::network::IMAGE_CHANNELS, h, w);
-    Tensor3::from_vec(shape, (0..shape.len()).map(|_| rng.next_u64() as u8).collect())
-        .expect("length of the shape")
+    Tensor3::from_vec(
+        shape,
+        (0..shape.len()).map(|_| rng.next_u64() as u8).collect(),
+    )
+    .expect("length of the shape")
 }
 
 /// The first value of [`stream`] under proptest's deterministic runner: a fixed stream with
@@ -273,8 +276,11 @@ pub fn he_weights(seed: u64) -> FloatWeights {
 pub fn random_image(seed: u64) -> Tensor3<u8> {
     let mut rng = XorShift64(seed);
     let shape = Network::inhand().input();
-    Tensor3::from_vec(shape, (0..shape.len()).map(|_| rng.next_u64() as u8).collect())
-        .expect("length of the shape")
+    Tensor3::from_vec(
+        shape,
+        (0..shape.len()).map(|_| rng.next_u64() as u8).collect(),
+    )
+    .expect("length of the shape")
 }
 
 /// A map of `shape` filled with `v`.

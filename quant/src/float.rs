@@ -270,7 +270,11 @@ pub fn infer(weights: &FloatWeights, image: &Tensor3<u8>) -> Result<FloatOutputs
     if image.shape() != net.input() {
         return Err(QuantError::Shape {
             what: "float reference input",
-            detail: format!("image is {}, the network takes {}", image.shape(), net.input()),
+            detail: format!(
+                "image is {}, the network takes {}",
+                image.shape(),
+                net.input()
+            ),
         });
     }
     let mut x: Tensor3<f32> = image.map(|p| p as f32 / 256.0);

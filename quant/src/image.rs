@@ -72,7 +72,12 @@ fn open(path: &Path, role: Role) -> Result<image::DynamicImage> {
             "an animated PNG of {frames} frames; the network takes one still image"
         )));
     }
-    if role == Role::Image && matches!(info.color_type, ColorType::Grayscale | ColorType::GrayscaleAlpha) {
+    if role == Role::Image
+        && matches!(
+            info.color_type,
+            ColorType::Grayscale | ColorType::GrayscaleAlpha
+        )
+    {
         return Err(bad(
             "a greyscale PNG; the network takes RGB colour images (is this a mask?)".into(),
         ));

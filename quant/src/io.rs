@@ -112,7 +112,10 @@ mod tests {
     #[test]
     fn read_limited_refuses_an_endless_device() {
         let err = read_limited(Path::new("/dev/zero"), 1 << 10, "test input").unwrap_err();
-        assert!(matches!(err, QuantError::TooLarge { limit: 1024, .. }), "{err}");
+        assert!(
+            matches!(err, QuantError::TooLarge { limit: 1024, .. }),
+            "{err}"
+        );
         assert_eq!(
             err.to_string(),
             "/dev/zero: larger than the 1024-byte limit for test input"

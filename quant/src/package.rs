@@ -324,10 +324,18 @@ fn check_report(m: &Manifest) -> std::result::Result<(), String> {
             ));
         }
     }
-    let metrics = [("fixed", Some(r.fixed)), ("fixed_vs_float", Some(r.fixed_vs_float)), ("float", r.float)];
+    let metrics = [
+        ("fixed", Some(r.fixed)),
+        ("fixed_vs_float", Some(r.fixed_vs_float)),
+        ("float", r.float),
+    ];
     for (name, m) in metrics {
         let Some(m) = m else { continue };
-        for (field, v) in [("pixel_accuracy", m.pixel_accuracy), ("iou", m.iou), ("dice", m.dice)] {
+        for (field, v) in [
+            ("pixel_accuracy", m.pixel_accuracy),
+            ("iou", m.iou),
+            ("dice", m.dice),
+        ] {
             if !(0.0..=1.0).contains(&v) {
                 return Err(format!(
                     "calibration report {name}.{field} is {v}, expected a fraction in 0..=1"

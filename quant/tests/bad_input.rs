@@ -208,15 +208,34 @@ fn png_kinds_are_read_or_refused_on_purpose() {
     let n = 88 * 72;
     let rgb: Vec<u8> = (0..3 * n).map(|i| (i * 7 % 256) as u8).collect();
     let reference = {
-        png_file(&at("rgb.png"), size, ColorType::Rgb, BitDepth::Eight, 1, None, &rgb);
+        png_file(
+            &at("rgb.png"),
+            size,
+            ColorType::Rgb,
+            BitDepth::Eight,
+            1,
+            None,
+            &rgb,
+        );
         load_image(&at("rgb.png"), Resize::Refuse).unwrap()
     };
     let rgba: Vec<u8> = rgb
         .chunks(3)
         .flat_map(|p| [p[0], p[1], p[2], (p[0] / 2)])
         .collect();
-    png_file(&at("rgba.png"), size, ColorType::Rgba, BitDepth::Eight, 1, None, &rgba);
-    assert_eq!(load_image(&at("rgba.png"), Resize::Refuse).unwrap(), reference);
+    png_file(
+        &at("rgba.png"),
+        size,
+        ColorType::Rgba,
+        BitDepth::Eight,
+        1,
+        None,
+        &rgba,
+    );
+    assert_eq!(
+        load_image(&at("rgba.png"), Resize::Refuse).unwrap(),
+        reference
+    );
 
     // Palette: expanded to the same RGB pixels.
     let palette: Vec<u8> = (0..=255u8).flat_map(|i| [i, 255 - i, i / 3]).collect();
@@ -239,9 +258,21 @@ fn png_kinds_are_read_or_refused_on_purpose() {
     }
 
     let grey: Vec<u8> = (0..n).map(|i| if i % 3 == 0 { 255 } else { 0 }).collect();
-    png_file(&at("grey.png"), size, ColorType::Grayscale, BitDepth::Eight, 1, None, &grey);
+    png_file(
+        &at("grey.png"),
+        size,
+        ColorType::Grayscale,
+        BitDepth::Eight,
+        1,
+        None,
+        &grey,
+    );
     let e = load_image(&at("grey.png"), Resize::Refuse).unwrap_err();
-    assert!(e.to_string().contains("a greyscale PNG; the network takes RGB"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("a greyscale PNG; the network takes RGB"),
+        "{e}"
+    );
     // ... which is what a mask is.
     let mask = load_mask(&at("grey.png"), 88, 72).unwrap();
     assert_eq!(mask.iter().filter(|&&m| m).count(), n.div_ceil(3));
@@ -260,7 +291,15 @@ fn png_kinds_are_read_or_refused_on_purpose() {
     assert_eq!(load_mask(&at("grey_alpha.png"), 88, 72).unwrap(), mask);
 
     let rgb16: Vec<u8> = rgb.iter().flat_map(|&v| [v, 0]).collect();
-    png_file(&at("rgb16.png"), size, ColorType::Rgb, BitDepth::Sixteen, 1, None, &rgb16);
+    png_file(
+        &at("rgb16.png"),
+        size,
+        ColorType::Rgb,
+        BitDepth::Sixteen,
+        1,
+        None,
+        &rgb16,
+    );
     let e = load_image(&at("rgb16.png"), Resize::Refuse).unwrap_err();
     assert_eq!(
         e.to_string(),
@@ -271,11 +310,27 @@ fn png_kinds_are_read_or_refused_on_purpose() {
         )
     );
     let grey16: Vec<u8> = grey.iter().flat_map(|&v| [v, v]).collect();
-    png_file(&at("m16.png"), size, ColorType::Grayscale, BitDepth::Sixteen, 1, None, &grey16);
+    png_file(
+        &at("m16.png"),
+        size,
+        ColorType::Grayscale,
+        BitDepth::Sixteen,
+        1,
+        None,
+        &grey16,
+    );
     let e = load_mask(&at("m16.png"), 88, 72).unwrap_err();
     assert!(e.to_string().contains("16 bits per sample"), "{e}");
 
-    png_file(&at("anim.png"), size, ColorType::Rgb, BitDepth::Eight, 2, None, &rgb);
+    png_file(
+        &at("anim.png"),
+        size,
+        ColorType::Rgb,
+        BitDepth::Eight,
+        2,
+        None,
+        &rgb,
+    );
     let e = load_image(&at("anim.png"), Resize::Refuse).unwrap_err();
     assert!(
         e.to_string()
@@ -293,7 +348,15 @@ fn png_decoder_errors_name_chunks_in_words() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("bad.png");
     let rgb = vec![9u8; 3 * 88 * 72];
-    png_file(&p, (88, 72), png::ColorType::Rgb, png::BitDepth::Eight, 1, None, &rgb);
+    png_file(
+        &p,
+        (88, 72),
+        png::ColorType::Rgb,
+        png::BitDepth::Eight,
+        1,
+        None,
+        &rgb,
+    );
     let mut bytes = std::fs::read(&p).unwrap();
     // The IHDR chunk's CRC (signature 8 + length 4 + type 4 + data 13).
     bytes[8 + 4 + 4 + 13] ^= 0xff;
@@ -320,10 +383,22 @@ fn long_names_from_files_are_cut() {
     let p = dir.path().join("w.safetensors");
     let name = "t".repeat(50_000);
     let data = [0u8; 4];
-    let view = safetensors::tensor::TensorView::new(safetensors::Dtype::F32, vec![1], &data)
-        .unwrap();
-    std::fs::write(&p, safetensors::serialize([(name.as_str(), view)], None).unwrap()).unwrap();
+    let view =
+        safetensors::tensor::TensorView::new(safetensors::Dtype::F32, vec![1], &data).unwrap();
+    std::fs::write(
+        &p,
+        safetensors::serialize([(name.as_str(), view)], None).unwrap(),
+    )
+    .unwrap();
     let msg = quant::import::load(&p).unwrap_err().to_string();
-    assert!(msg.contains("... (50000 bytes)"), "{}", &msg[..300.min(msg.len())]);
-    assert!(msg.len() < p.display().to_string().len() + 200, "{} bytes", msg.len());
+    assert!(
+        msg.contains("... (50000 bytes)"),
+        "{}",
+        &msg[..300.min(msg.len())]
+    );
+    assert!(
+        msg.len() < p.display().to_string().len() + 200,
+        "{} bytes",
+        msg.len()
+    );
 }

@@ -866,7 +866,12 @@ fn no_op_nodes_are_accepted_wherever_they_stand() {
         &[NoOp::Identity],
         &[NoOp::Dropout],
         &[NoOp::DropoutWithMask],
-        &[NoOp::Identity, NoOp::Dropout, NoOp::Identity, NoOp::DropoutWithMask],
+        &[
+            NoOp::Identity,
+            NoOp::Dropout,
+            NoOp::Identity,
+            NoOp::DropoutWithMask,
+        ],
     ];
     for opset in 11..=18 {
         for (k, no_ops) in lists.into_iter().enumerate() {
@@ -888,7 +893,11 @@ fn no_op_nodes_are_accepted_wherever_they_stand() {
                 .filter(|n| matches!(n.op_type.as_str(), "Identity" | "Dropout"))
                 .count();
             // After the input and after each of the 13 (14 with Sigmoid) chain nodes.
-            assert_eq!(count, 14 + options.sigmoid as usize, "opset {opset} {no_ops:?}");
+            assert_eq!(
+                count,
+                14 + options.sigmoid as usize,
+                "opset {opset} {no_ops:?}"
+            );
             assert_eq!(
                 load_model(&m).unwrap_or_else(|e| panic!("opset {opset} {no_ops:?}: {e}")),
                 weights
@@ -902,7 +911,11 @@ fn no_op_nodes_are_accepted_wherever_they_stand() {
     };
     let mut m = model(&weights, &options);
     for before in ["/conv2/Conv", "/up1/Resize"] {
-        insert_before(&mut m, before, new_node(&format!("{before}/extra"), "Identity", &[]));
+        insert_before(
+            &mut m,
+            before,
+            new_node(&format!("{before}/extra"), "Identity", &[]),
+        );
     }
     assert_eq!(load_model(&m).unwrap(), weights);
 }
@@ -919,12 +932,25 @@ fn dropouts_that_do_something_are_refused() {
     t.data_type = 9;
     t.raw_data = vec![1u8].into();
     graph(&mut m).initializer.push(t);
-    insert_before(&mut m, "/conv3/Conv", new_node("/drop", "Dropout", &["", "train"]));
-    assert_node_error(load_model(&m), "/drop", "Dropout", "training_mode initializer `train` is true");
+    insert_before(
+        &mut m,
+        "/conv3/Conv",
+        new_node("/drop", "Dropout", &["", "train"]),
+    );
+    assert_node_error(
+        load_model(&m),
+        "/drop",
+        "Dropout",
+        "training_mode initializer `train` is true",
+    );
 
     // training_mode computed at run time.
     let mut m = base.clone();
-    insert_before(&mut m, "/conv3/Conv", new_node("/drop", "Dropout", &["", "nowhere"]));
+    insert_before(
+        &mut m,
+        "/conv3/Conv",
+        new_node("/drop", "Dropout", &["", "nowhere"]),
+    );
     assert_node_error(
         load_model(&m),
         "/drop",
@@ -939,17 +965,46 @@ fn dropouts_that_do_something_are_refused() {
     let mut mask = graph(&mut m).output[0].clone();
     mask.name = "mask".into();
     graph(&mut m).output.push(mask);
-    assert_node_error(load_model(&m), "/drop", "Dropout", "mask output `mask` is used");
+    assert_node_error(
+        load_model(&m),
+        "/drop",
+        "Dropout",
+        "mask output `mask` is used",
+    );
 
     // Before opset 12 Dropout has no training_mode input.
-    let mut m = model(&weights, &ExportOptions { opset: 11, ..ExportOptions::default() });
-    insert_before(&mut m, "/conv3/Conv", new_node("/drop", "Dropout", &["", "x"]));
-    assert_node_error(load_model(&m), "/drop", "Dropout", "expected 1 to 1 in opset 11");
+    let mut m = model(
+        &weights,
+        &ExportOptions {
+            opset: 11,
+            ..ExportOptions::default()
+        },
+    );
+    insert_before(
+        &mut m,
+        "/conv3/Conv",
+        new_node("/drop", "Dropout", &["", "x"]),
+    );
+    assert_node_error(
+        load_model(&m),
+        "/drop",
+        "Dropout",
+        "expected 1 to 1 in opset 11",
+    );
 
     // An Identity with two inputs is not the identity.
     let mut m = base.clone();
-    insert_before(&mut m, "/conv3/Conv", new_node("/id", "Identity", &["nowhere"]));
-    assert_node_error(load_model(&m), "/id", "Identity", "has 2 inputs, expected 1");
+    insert_before(
+        &mut m,
+        "/conv3/Conv",
+        new_node("/id", "Identity", &["nowhere"]),
+    );
+    assert_node_error(
+        load_model(&m),
+        "/id",
+        "Identity",
+        "has 2 inputs, expected 1",
+    );
 }
 
 fn graph_ref(m: &ModelProto) -> &onnx_ir::GraphProto {

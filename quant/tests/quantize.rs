@@ -20,7 +20,9 @@ fn samples(seed: u64, n: usize) -> Vec<Sample> {
     let mut rng = XorShift(seed);
     (0..n)
         .map(|i| {
-            let data = (0..3 * 72 * 88).map(|_| (rng.next_u64() >> 56) as u8).collect();
+            let data = (0..3 * 72 * 88)
+                .map(|_| (rng.next_u64() >> 56) as u8)
+                .collect();
             Sample {
                 path: format!("img{i}.png").into(),
                 image: Tensor3::from_vec(Shape::new(3, 72, 88), data).unwrap(),

@@ -146,7 +146,10 @@ fn tract_logits_for_graph_outputs_as_exported() {
     let image = random_image(5);
     let outputs = run(&model, &image);
     assert_eq!(outputs.len(), 1);
-    let d = max_diff(infer(&weights, &image).unwrap().logits().data(), &outputs[0]);
+    let d = max_diff(
+        infer(&weights, &image).unwrap().logits().data(),
+        &outputs[0],
+    );
     println!("max |tract - float reference| on the logits: {d:e}");
     assert!(d <= TOLERANCE, "{d:e}");
     // With the Sigmoid the output is the probability of the logit.
@@ -156,7 +159,8 @@ fn tract_logits_for_graph_outputs_as_exported() {
     };
     let model = load(&export(&weights, &options));
     let probability = &run(&model, &image)[0];
-    let expected: Vec<f32> = infer(&weights, &image).unwrap()
+    let expected: Vec<f32> = infer(&weights, &image)
+        .unwrap()
         .logits()
         .data()
         .iter()
@@ -252,7 +256,10 @@ fn no_op_graphs_run_in_tract_as_the_reference() {
                     reference.logits().data().to_vec()
                 };
                 let d = max_diff(&want, out);
-                assert!(d <= TOLERANCE, "opset {opset} {no_ops:?} sigmoid {sigmoid}: {d:e}");
+                assert!(
+                    d <= TOLERANCE,
+                    "opset {opset} {no_ops:?} sigmoid {sigmoid}: {d:e}"
+                );
             }
         }
     }

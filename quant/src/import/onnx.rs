@@ -587,7 +587,8 @@ impl<'a> Reader<'a> {
                     cur.clone_from(&self.graph.node[i].output[0]);
                     after = format!("{} ({})", node_label(i, &self.graph.node[i]), spec.name);
                     if relu {
-                        let i = self.next(&cur, "Relu", &after, &format!("{}'s ReLU", spec.name))?;
+                        let i =
+                            self.next(&cur, "Relu", &after, &format!("{}'s ReLU", spec.name))?;
                         let check = self.check(i);
                         check.arity(1, 1)?;
                         check.attributes(&[])?;
@@ -698,7 +699,11 @@ impl<'a> Reader<'a> {
             check.attributes(&[("seed", Int)])?;
         }
         let max_inputs = if self.opset < 12 { 1 } else { 3 };
-        let inputs = node.input.iter().rposition(|n| !n.is_empty()).map_or(0, |p| p + 1);
+        let inputs = node
+            .input
+            .iter()
+            .rposition(|n| !n.is_empty())
+            .map_or(0, |p| p + 1);
         if inputs == 0 || inputs > max_inputs {
             return Err(check.err(format!(
                 "has {inputs} inputs, expected 1 to {max_inputs} in opset {}",

@@ -32,7 +32,6 @@ pub fn inputs() -> (RecordStream, Tensor3<u8>) {
         }
     }
     let shape = Shape::new(IMAGE_CHANNELS, IMAGE_HEIGHT, IMAGE_WIDTH);
-    let image =
-        Tensor3::from_vec(shape, (0..shape.len()).map(|_| next() as u8).collect()).unwrap();
+    let image = Tensor3::from_vec(shape, (0..shape.len()).map(|_| next() as u8).collect()).unwrap();
     (RecordStream::new(records).expect("valid records"), image)
 }
