@@ -216,12 +216,16 @@ impl Accelerator {
         let s = &self.hw.program().steps()[step];
         let bank = &self.banks[self.pc.dest_bank(s)];
         let data = bank.read_planes(s.output.c, s.output.plane())?;
+        let unit = |e: quant::QuantError| SimError::Unit {
+            unit: "read-back",
+            detail: e.to_string(),
+        };
         Ok(match s.kind {
-            StepKind::Conv { relu: false } => Fmap::I8(Tensor3::from_vec(
-                s.output,
-                data.into_iter().map(|b| b as i8).collect(),
-            )),
-            _ => Fmap::U8(Tensor3::from_vec(s.output, data)),
+            StepKind::Conv { relu: false } => Fmap::I8(
+                Tensor3::from_vec(s.output, data.into_iter().map(|b| b as i8).collect())
+                    .map_err(unit)?,
+            ),
+            _ => Fmap::U8(Tensor3::from_vec(s.output, data).map_err(unit)?),
         })
     }
 
