@@ -22,19 +22,51 @@ pub enum Resize {
     Bilinear,
 }
 
-fn open(path: &Path) -> Result<image::DynamicImage> {
-    let bytes = std::fs::read(path).map_err(|e| QuantError::io(path, e))?;
-    image::load_from_memory_with_format(&bytes, image::ImageFormat::Png).map_err(|e| {
+fn read(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).map_err(|e| QuantError::io(path, e))
+}
+
+/// Decode PNG bytes read from `path` (named in the errors).
+fn decode(path: &Path, bytes: &[u8]) -> Result<image::DynamicImage> {
+    image::load_from_memory_with_format(bytes, image::ImageFormat::Png).map_err(|e| {
         QuantError::Image {
             path: path.into(),
-            detail: e.to_string(),
+            detail: name_png_chunks(&e.to_string()),
         }
+        .bounded()
     })
+}
+
+/// The PNG decoder's messages print chunk types as Rust `Debug` structs
+/// (`ChunkType { type: IHDR, critical: true, .. }`); name the chunk instead (`` chunk `IHDR` ``).
+fn name_png_chunks(text: &str) -> String {
+    const OPEN: &str = "ChunkType { type: ";
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text;
+    while let Some(start) = rest.find(OPEN) {
+        out.push_str(&rest[..start]);
+        let after = &rest[start + OPEN.len()..];
+        let Some(end) = after.find(" }") else {
+            out.push_str("chunk");
+            rest = "";
+            break;
+        };
+        let name = after[..end].split(", critical:").next().unwrap_or_default();
+        out.push_str(&format!("chunk `{name}`"));
+        rest = &after[end + 2..];
+    }
+    out.push_str(rest);
+    out
 }
 
 /// Load an RGB(A) PNG as a `[3, 72, 88]` u8 map (alpha is dropped).
 pub fn load_image(path: &Path, resize: Resize) -> Result<Tensor3<u8>> {
-    let img = open(path)?;
+    decode_image(path, &read(path)?, resize)
+}
+
+/// [`load_image`] of PNG bytes read from `path` (named in the errors).
+pub fn decode_image(path: &Path, bytes: &[u8], resize: Resize) -> Result<Tensor3<u8>> {
+    let img = decode(path, bytes)?;
     let (w, h) = (img.width(), img.height());
     let img = if (w as usize, h as usize) == (IMAGE_WIDTH, IMAGE_HEIGHT) {
         img
@@ -77,7 +109,12 @@ pub fn planes_to_rgb(t: &Tensor3<u8>) -> image::RgbImage {
 
 /// Load a binary mask PNG (grey or colour; 0 = background, 255 = object) of the given size.
 pub fn load_mask(path: &Path, width: u32, height: u32) -> Result<Vec<bool>> {
-    let img = open(path)?.to_luma8();
+    decode_mask(path, &read(path)?, width, height)
+}
+
+/// [`load_mask`] of PNG bytes read from `path` (named in the errors).
+pub fn decode_mask(path: &Path, bytes: &[u8], width: u32, height: u32) -> Result<Vec<bool>> {
+    let img = decode(path, bytes)?.to_luma8();
     if (img.width(), img.height()) != (width, height) {
         return Err(QuantError::MaskSize {
             path: path.into(),
@@ -176,4 +213,43 @@ pub fn load_folder(dir: &Path, resize: Resize) -> Result<Vec<Sample>> {
             Ok(Sample { path, image, mask })
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A chunk before IHDR: the decoder's text named the chunk as a Rust `Debug` struct
+    /// (`fuzz/regressions/png_image/chunk-type-debug-text`).
+    #[test]
+    fn png_chunk_errors_name_the_chunk() {
+        let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+        png.extend_from_slice(&[0, 0, 0, 0]);
+        png.extend_from_slice(b"IDAT");
+        png.extend_from_slice(&crc(b"IDAT"));
+        let err = decode_image(Path::new("x.png"), &png, Resize::Refuse).unwrap_err();
+        let text = err.to_string();
+        assert!(text.contains("chunk `IDAT`"), "{text}");
+        assert!(!text.contains("ChunkType"), "{text}");
+        assert_eq!(
+            name_png_chunks("ChunkType { type: IHDR, critical: true, private: false } chunk"),
+            "chunk `IHDR` chunk"
+        );
+    }
+
+    /// The IEEE CRC-32 of a chunk's type and data.
+    fn crc(bytes: &[u8]) -> [u8; 4] {
+        let mut c = !0u32;
+        for &b in bytes {
+            c ^= b as u32;
+            for _ in 0..8 {
+                c = if c & 1 != 0 {
+                    (c >> 1) ^ 0xedb8_8320
+                } else {
+                    c >> 1
+                };
+            }
+        }
+        (!c).to_be_bytes()
+    }
 }
