@@ -107,11 +107,147 @@ pub enum QuantError {
 
 pub type Result<T, E = QuantError> = std::result::Result<T, E>;
 
+/// Longest detail text an error keeps (details quote names, strings and foreign error text
+/// taken from the file).
+pub const MAX_DETAIL: usize = 160;
+/// Longest name taken from a file (tensor, node, operator) that an error keeps.
+pub const MAX_NAME: usize = 48;
+
+/// `text` cut to at most `max` bytes at a character boundary, ending in `...` when cut.
+pub fn truncate(mut text: String, max: usize) -> String {
+    if text.len() > max {
+        let mut end = max.saturating_sub(3);
+        while !text.is_char_boundary(end) {
+            end -= 1;
+        }
+        text.truncate(end);
+        text.push_str("...");
+    }
+    text
+}
+
 impl QuantError {
+    /// The same error with every text taken from the file cut to [`MAX_NAME`] (names) or
+    /// [`MAX_DETAIL`] (details), so a hostile file cannot make a message of unbounded length.
+    /// The parsers return their errors through it.
+    pub fn bounded(self) -> Self {
+        let name = |s: String| truncate(s, MAX_NAME);
+        let detail = |s: String| truncate(s, MAX_DETAIL);
+        match self {
+            QuantError::Corrupt {
+                path,
+                format,
+                detail: d,
+            } => QuantError::Corrupt {
+                path,
+                format,
+                detail: detail(d),
+            },
+            QuantError::MissingTensor {
+                path,
+                name: n,
+                expected,
+            } => QuantError::MissingTensor {
+                path,
+                name: name(n),
+                expected: detail(expected),
+            },
+            QuantError::UnexpectedTensor { path, name: n } => QuantError::UnexpectedTensor {
+                path,
+                name: name(n),
+            },
+            QuantError::TensorShape {
+                path,
+                name: n,
+                expected,
+                found,
+            } => QuantError::TensorShape {
+                path,
+                name: name(n),
+                expected,
+                found,
+            },
+            QuantError::TensorDtype {
+                path,
+                name: n,
+                found,
+            } => QuantError::TensorDtype {
+                path,
+                name: name(n),
+                found: name(found),
+            },
+            QuantError::NonFinite {
+                path,
+                name: n,
+                index,
+                value,
+            } => QuantError::NonFinite {
+                path,
+                name: name(n),
+                index,
+                value,
+            },
+            QuantError::OnnxNode {
+                path,
+                node,
+                op,
+                detail: d,
+            } => QuantError::OnnxNode {
+                path,
+                node: name(node),
+                op: name(op),
+                detail: detail(d),
+            },
+            QuantError::OnnxGraph { path, detail: d } => QuantError::OnnxGraph {
+                path,
+                detail: detail(d),
+            },
+            QuantError::Image { path, detail: d } => QuantError::Image {
+                path,
+                detail: detail(d),
+            },
+            QuantError::Package { path, detail: d } => QuantError::Package {
+                path,
+                detail: detail(d),
+            },
+            other => other,
+        }
+    }
+
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         QuantError::Io {
             path: path.into(),
             source,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn truncate_cuts_at_a_character_boundary() {
+        assert_eq!(truncate("short".into(), 10), "short");
+        assert_eq!(truncate("abcdefghijk".into(), 10), "abcdefg...");
+        // 'é' is two bytes: a cut inside it moves back to its start.
+        assert_eq!(truncate("aaaaaaéé".into(), 10), "aaaaaa...");
+    }
+
+    #[test]
+    fn bounded_cuts_names_and_details() {
+        let e = QuantError::OnnxNode {
+            path: "m.onnx".into(),
+            node: "n".repeat(500),
+            op: "o".repeat(500),
+            detail: "d".repeat(500),
+        }
+        .bounded();
+        let text = e.to_string();
+        assert!(text.len() <= "m.onnx: ONNX node `` (): ".len() + 2 * MAX_NAME + MAX_DETAIL);
+        assert!(
+            text.contains(&format!("`{}...`", "n".repeat(MAX_NAME - 3))),
+            "{text}"
+        );
     }
 }

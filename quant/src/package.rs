@@ -126,6 +126,10 @@ impl Package {
 
     /// Parse and verify package bytes read from `path`.
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self> {
+        Self::parse(path, bytes).map_err(QuantError::bounded)
+    }
+
+    fn parse(path: &Path, bytes: &[u8]) -> Result<Self> {
         let bad = |detail: String| QuantError::Package {
             path: path.into(),
             detail,
@@ -248,5 +252,33 @@ pub fn is_package(path: &Path) -> Result<bool> {
                 .unwrap_or(false))
         }
         _ => Ok(false),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A package whose only tensor has a 1,000-byte name: the name was echoed whole
+    /// (`fuzz/regressions/package/long-tensor-name`).
+    #[test]
+    fn long_names_in_errors_are_cut() {
+        let name = "n".repeat(1000);
+        let view = safetensors::tensor::TensorView::new(Dtype::U8, vec![1], &[0]).unwrap();
+        let bytes = safetensors::serialize(
+            [(name.as_str(), view)],
+            Some(HashMap::from([(
+                MANIFEST_KEY.to_string(),
+                "{".repeat(1000),
+            )])),
+        )
+        .unwrap();
+        let err = Package::from_bytes(Path::new("p.inhand"), &bytes).unwrap_err();
+        let text = err.to_string();
+        assert!(
+            text.starts_with("p.inhand: package is inconsistent: manifest JSON"),
+            "{text}"
+        );
+        assert!(text.len() <= 250, "{text}");
     }
 }

@@ -47,6 +47,10 @@ const MAX_DEPTH: usize = 16;
 
 /// Parse `.npz` bytes read from `path`.
 pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<FloatWeights> {
+    parse(path, bytes).map_err(QuantError::bounded)
+}
+
+fn parse(path: &Path, bytes: &[u8]) -> Result<FloatWeights> {
     let corrupt = |detail: String| QuantError::Corrupt {
         path: path.into(),
         format: FORMAT,

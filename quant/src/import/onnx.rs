@@ -123,6 +123,10 @@ fn dtype_name(t: i32) -> String {
 
 /// Parse ONNX bytes read from `path` and take the five convolutions' weights from the graph.
 pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<FloatWeights> {
+    parse(path, bytes).map_err(QuantError::bounded)
+}
+
+fn parse(path: &Path, bytes: &[u8]) -> Result<FloatWeights> {
     let model = ModelProto::parse_from_bytes(bytes).map_err(|e| QuantError::Corrupt {
         path: path.into(),
         format: FORMAT,

@@ -10,6 +10,10 @@ use crate::io::write_atomic;
 
 /// Parse safetensors bytes read from `path`. F32 and F64 tensors are accepted.
 pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<FloatWeights> {
+    parse(path, bytes).map_err(QuantError::bounded)
+}
+
+fn parse(path: &Path, bytes: &[u8]) -> Result<FloatWeights> {
     let st = SafeTensors::deserialize(bytes).map_err(|e| QuantError::Corrupt {
         path: path.into(),
         format: "safetensors",
@@ -74,4 +78,28 @@ pub fn to_bytes(weights: &FloatWeights) -> Vec<u8> {
 pub fn save(path: &Path, weights: &FloatWeights) -> Result<()> {
     let bytes = to_bytes(weights);
     write_atomic(path, |w| w.write_all(&bytes))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A header with an unknown dtype: serde's message lists every known dtype and echoes the
+    /// unknown one, which made errors of unbounded length
+    /// (`fuzz/regressions/safetensors_weights/unknown-dtype-long-message`).
+    #[test]
+    fn unknown_dtype_error_is_bounded() {
+        let header = format!(
+            r#"{{"w":{{"dtype":"{}","shape":[1],"data_offsets":[0,4]}}}}"#,
+            "X".repeat(1000)
+        );
+        let mut bytes = (header.len() as u64).to_le_bytes().to_vec();
+        bytes.extend_from_slice(header.as_bytes());
+        bytes.extend_from_slice(&[0; 4]);
+        let err = from_bytes(Path::new("w.safetensors"), &bytes).unwrap_err();
+        let text = err.to_string();
+        assert!(matches!(err, QuantError::Corrupt { .. }), "{text}");
+        assert!(text.starts_with("w.safetensors: not a valid safetensors file: invalid JSON"));
+        assert!(text.len() <= 250 && text.ends_with("..."), "{text}");
+    }
 }
