@@ -297,7 +297,25 @@ fn invalid(field: &'static str, value: impl ToString, reason: &str) -> SimError 
 impl HwConfig {
     /// Parse TOML; missing fields keep their defaults, unknown fields are refused.
     pub fn from_toml(text: &str) -> Result<Self> {
-        Ok(toml::from_str(text)?)
+        toml::from_str(text).map_err(|e| {
+            let at = e.span().map_or(0, |s| s.start.min(text.len()));
+            let before = &text.as_bytes()[..at];
+            let line_start = before
+                .iter()
+                .rposition(|&b| b == b'\n')
+                .map_or(0, |p| p + 1);
+            SimError::Toml {
+                line: before.iter().filter(|&&b| b == b'\n').count() + 1,
+                column: String::from_utf8_lossy(&before[line_start..])
+                    .chars()
+                    .count()
+                    + 1,
+                message: quant::error::truncate(
+                    e.message().trim_end().to_owned(),
+                    quant::error::MAX_DETAIL,
+                ),
+            }
+        })
     }
 
     /// The configuration as TOML text.
@@ -447,5 +465,34 @@ impl HwConfig {
             },
             program,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 400-byte unknown key: the parser's message echoed the whole source line and was also
+    /// the error's source, so the CLI printed it twice
+    /// (`fuzz/regressions/hw_toml/long-unknown-key`).
+    #[test]
+    fn toml_errors_are_located_bounded_and_said_once() {
+        let text = format!("clock_mhz = 50.0\n{} = 1\n", "x".repeat(400));
+        let err = HwConfig::from_toml(&text).unwrap_err();
+        let msg = err.to_string();
+        assert!(
+            msg.starts_with(
+                "cannot parse hardware configuration at line 2, column 1: unknown field `xxx"
+            ),
+            "{msg}"
+        );
+        assert!(msg.len() <= 250, "{msg}");
+        assert!(std::error::Error::source(&err).is_none());
+        let err = HwConfig::from_toml("[link]\nheader_bytes = \"é\"").unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("at line 2, column 16: invalid type"),
+            "{err}"
+        );
     }
 }

@@ -52,9 +52,14 @@ pub enum SimError {
         value: String,
         reason: String,
     },
-    /// The TOML text does not parse into a configuration.
-    #[error("cannot parse hardware configuration: {0}")]
-    Toml(#[from] toml::de::Error),
+    /// The TOML text does not parse into a configuration: where and why (the parser's message,
+    /// cut to `quant::error::MAX_DETAIL` bytes, without the echoed source line).
+    #[error("cannot parse hardware configuration at line {line}, column {column}: {message}")]
+    Toml {
+        line: usize,
+        column: usize,
+        message: String,
+    },
     /// The image does not match the configured camera geometry.
     #[error("image is {got} but the configuration expects {expected}")]
     ImageShape {
