@@ -18,13 +18,14 @@
 //! | animated (APNG, more than one frame) | refused: which frame is the image is not defined | refused |
 //!
 //! Decoder failures are reported in words: the PNG decoder's chunk descriptions are reduced to
-//! the chunk's four-letter name, and the message is cut at [`DETAIL_ECHO`] bytes.
+//! the chunk's four-letter name, and the message is cut at
+//! [`DETAIL_ECHO`](crate::error::DETAIL_ECHO) bytes.
 
 use std::path::{Path, PathBuf};
 
 use image::imageops::FilterType;
 
-use crate::error::{DETAIL_ECHO, QuantError, Result, clip};
+use crate::error::{QuantError, Result};
 use crate::io::{limits, read_limited, write_atomic};
 use crate::network::{IMAGE_HEIGHT, IMAGE_WIDTH, Shape};
 use crate::tensor::Tensor3;
@@ -46,16 +47,23 @@ enum Role {
     Mask,
 }
 
-/// Check the PNG's header against `role` (colour type, bit depth, animation), then decode it.
-fn open(path: &Path, role: Role) -> Result<image::DynamicImage> {
-    let bytes = read_limited(path, limits::IMAGE, "PNG images")?;
-    let bad = |detail: String| QuantError::Image {
-        path: path.into(),
-        detail,
+fn read(path: &Path) -> Result<Vec<u8>> {
+    read_limited(path, limits::IMAGE, "PNG images")
+}
+
+/// Check PNG bytes read from `path` (named in the errors) against `role` (colour type, bit
+/// depth, animation), then decode them.
+fn decode(path: &Path, bytes: &[u8], role: Role) -> Result<image::DynamicImage> {
+    let bad = |detail: String| {
+        QuantError::Image {
+            path: path.into(),
+            detail,
+        }
+        .bounded()
     };
-    let header = png::Decoder::new(std::io::Cursor::new(&bytes[..]))
+    let header = png::Decoder::new(std::io::Cursor::new(bytes))
         .read_info()
-        .map_err(|e| bad(decoder_message(&e.to_string())))?;
+        .map_err(|e| bad(name_png_chunks(&e.to_string())))?;
     let info = header.info();
     use png::{BitDepth, ColorType};
     if info.bit_depth == BitDepth::Sixteen {
@@ -83,35 +91,41 @@ fn open(path: &Path, role: Role) -> Result<image::DynamicImage> {
         ));
     }
     drop(header);
-    image::load_from_memory_with_format(&bytes, image::ImageFormat::Png)
-        .map_err(|e| bad(decoder_message(&e.to_string())))
+    image::load_from_memory_with_format(bytes, image::ImageFormat::Png)
+        .map_err(|e| bad(name_png_chunks(&e.to_string())))
 }
 
-/// A decoder message in words: the PNG decoder prints chunk types as Rust structs
-/// (`ChunkType { type: IDAT, critical: true, ... }`), which become their name (`IDAT`); the
-/// result is cut at [`DETAIL_ECHO`] bytes.
-fn decoder_message(msg: &str) -> String {
+/// The PNG decoder's messages print chunk types as Rust `Debug` structs
+/// (`ChunkType { type: IHDR, critical: true, .. }`); name the chunk instead (`` chunk `IHDR` ``).
+fn name_png_chunks(text: &str) -> String {
     const OPEN: &str = "ChunkType { type: ";
-    let mut out = String::with_capacity(msg.len());
-    let mut rest = msg;
-    while let Some(at) = rest.find(OPEN) {
-        out.push_str(&rest[..at]);
-        let after = &rest[at + OPEN.len()..];
-        let name_end = after.find(',').unwrap_or(after.len());
-        out.push_str(&after[..name_end]);
-        rest = match after.find('}') {
-            Some(close) => &after[close + 1..],
-            None => "",
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text;
+    while let Some(start) = rest.find(OPEN) {
+        out.push_str(&rest[..start]);
+        let after = &rest[start + OPEN.len()..];
+        let Some(end) = after.find(" }") else {
+            out.push_str("chunk");
+            rest = "";
+            break;
         };
+        let name = after[..end].split(", critical:").next().unwrap_or_default();
+        out.push_str(&format!("chunk `{name}`"));
+        rest = &after[end + 2..];
     }
     out.push_str(rest);
-    clip(&out, DETAIL_ECHO).into_owned()
+    out
 }
 
 /// Load an 8-bit RGB(A) or palette PNG as a `[3, 72, 88]` u8 map (alpha is dropped; other
 /// kinds are refused, see the module docs).
 pub fn load_image(path: &Path, resize: Resize) -> Result<Tensor3<u8>> {
-    let img = open(path, Role::Image)?;
+    decode_image(path, &read(path)?, resize)
+}
+
+/// [`load_image`] of PNG bytes read from `path` (named in the errors).
+pub fn decode_image(path: &Path, bytes: &[u8], resize: Resize) -> Result<Tensor3<u8>> {
+    let img = decode(path, bytes, Role::Image)?;
     let (w, h) = (img.width(), img.height());
     let img = if (w as usize, h as usize) == (IMAGE_WIDTH, IMAGE_HEIGHT) {
         img
@@ -155,7 +169,12 @@ pub fn planes_to_rgb(t: &Tensor3<u8>) -> image::RgbImage {
 /// Load a binary mask PNG (8-bit grey or colour; 0 = background, 255 = object) of the given
 /// size.
 pub fn load_mask(path: &Path, width: u32, height: u32) -> Result<Vec<bool>> {
-    let img = open(path, Role::Mask)?.to_luma8();
+    decode_mask(path, &read(path)?, width, height)
+}
+
+/// [`load_mask`] of PNG bytes read from `path` (named in the errors).
+pub fn decode_mask(path: &Path, bytes: &[u8], width: u32, height: u32) -> Result<Vec<bool>> {
+    let img = decode(path, bytes, Role::Mask)?.to_luma8();
     if (img.width(), img.height()) != (width, height) {
         return Err(QuantError::MaskSize {
             path: path.into(),
@@ -261,4 +280,43 @@ pub fn load_folder(dir: &Path, resize: Resize) -> Result<Vec<Sample>> {
             Ok(Sample { path, image, mask })
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A chunk before IHDR: the decoder's text named the chunk as a Rust `Debug` struct
+    /// (`fuzz/regressions/png_image/chunk-type-debug-text`).
+    #[test]
+    fn png_chunk_errors_name_the_chunk() {
+        let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+        png.extend_from_slice(&[0, 0, 0, 0]);
+        png.extend_from_slice(b"IDAT");
+        png.extend_from_slice(&crc(b"IDAT"));
+        let err = decode_image(Path::new("x.png"), &png, Resize::Refuse).unwrap_err();
+        let text = err.to_string();
+        assert!(text.contains("chunk `IDAT`"), "{text}");
+        assert!(!text.contains("ChunkType"), "{text}");
+        assert_eq!(
+            name_png_chunks("ChunkType { type: IHDR, critical: true, private: false } chunk"),
+            "chunk `IHDR` chunk"
+        );
+    }
+
+    /// The IEEE CRC-32 of a chunk's type and data.
+    fn crc(bytes: &[u8]) -> [u8; 4] {
+        let mut c = !0u32;
+        for &b in bytes {
+            c ^= b as u32;
+            for _ in 0..8 {
+                c = if c & 1 != 0 {
+                    (c >> 1) ^ 0xedb8_8320
+                } else {
+                    c >> 1
+                };
+            }
+        }
+        (!c).to_be_bytes()
+    }
 }

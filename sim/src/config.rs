@@ -368,18 +368,6 @@ pub mod limits {
     pub const MAX_MCU_CYCLES: f64 = 1e6;
 }
 
-/// `text` cut to at most `max` bytes at a character boundary, with "..." when cut.
-fn clip(text: &str, max: usize) -> String {
-    if text.len() <= max {
-        return text.to_string();
-    }
-    let mut end = max;
-    while !text.is_char_boundary(end) {
-        end -= 1;
-    }
-    format!("{}...", &text[..end])
-}
-
 fn invalid(field: &'static str, value: impl ToString, reason: impl Into<String>) -> SimError {
     SimError::Invalid {
         field,
@@ -428,17 +416,20 @@ impl HwConfig {
     /// Parse TOML; missing fields keep their defaults, unknown fields are refused.
     pub fn from_toml(text: &str) -> Result<Self> {
         toml::from_str(text).map_err(|e| {
-            let at = e.span().map_or(0, |s| s.start).min(text.len());
-            let before = text.as_bytes()[..at].iter();
-            let line = 1 + before.clone().filter(|&&b| b == b'\n').count();
-            let column = 1 + before.rev().take_while(|&&b| b != b'\n').count();
-            let start = at - (column - 1);
-            let end = text[start..].find('\n').map_or(text.len(), |n| start + n);
+            let at = e.span().map_or(0, |s| s.start.min(text.len()));
+            let before = &text.as_bytes()[..at];
+            let line_start = before
+                .iter()
+                .rposition(|&b| b == b'\n')
+                .map_or(0, |p| p + 1);
             SimError::Toml {
-                line,
-                column,
-                text: clip(text[start..end].trim_end(), 80),
-                message: clip(e.message().trim(), 120),
+                line: before.iter().filter(|&&b| b == b'\n').count() + 1,
+                column: String::from_utf8_lossy(&before[line_start..])
+                    .chars()
+                    .count()
+                    + 1,
+                message: quant::error::clip(e.message().trim_end(), quant::error::DETAIL_ECHO)
+                    .into_owned(),
             }
         })
     }
@@ -647,5 +638,34 @@ impl HwConfig {
             },
             program,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 400-byte unknown key: the parser's message echoed the whole source line and was also
+    /// the error's source, so the CLI printed it twice
+    /// (`fuzz/regressions/hw_toml/long-unknown-key`).
+    #[test]
+    fn toml_errors_are_located_bounded_and_said_once() {
+        let text = format!("clock_mhz = 50.0\n{} = 1\n", "x".repeat(400));
+        let err = HwConfig::from_toml(&text).unwrap_err();
+        let msg = err.to_string();
+        assert!(
+            msg.starts_with(
+                "cannot parse hardware configuration at line 2, column 1: unknown field `xxx"
+            ),
+            "{msg}"
+        );
+        assert!(msg.len() <= 250, "{msg}");
+        assert!(std::error::Error::source(&err).is_none());
+        let err = HwConfig::from_toml("[link]\nheader_bytes = \"é\"").unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("at line 2, column 16: invalid type"),
+            "{err}"
+        );
     }
 }

@@ -53,15 +53,12 @@ pub enum SimError {
         value: String,
         reason: String,
     },
-    /// The TOML text does not parse into a configuration: the parser's message (cut to 120
-    /// bytes) at a 1-based line and byte column, with that line's text (cut to 80 bytes).
-    #[error(
-        "cannot parse hardware configuration at line {line}, column {column} (`{text}`): {message}"
-    )]
+    /// The TOML text does not parse into a configuration: where and why (the parser's message,
+    /// cut to `quant::error::DETAIL_ECHO` bytes, without the echoed source line).
+    #[error("cannot parse hardware configuration at line {line}, column {column}: {message}")]
     Toml {
         line: usize,
         column: usize,
-        text: String,
         message: String,
     },
     /// The image does not match the configured camera geometry.
