@@ -1,0 +1,45 @@
+//! Helpers shared by the CLI tests: run the `inhand` binary and check its outcome.
+
+#![allow(dead_code)] // each test file uses a different subset
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .ancestors()
+        .nth(2)
+        .expect("workspace root")
+        .to_path_buf()
+}
+
+pub fn example() -> PathBuf {
+    root().join("weights/example")
+}
+
+pub fn inhand(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_inhand"))
+        .args(args)
+        .output()
+        .expect("running inhand")
+}
+
+pub fn ok(args: &[&str]) -> String {
+    let out = inhand(args);
+    assert!(
+        out.status.success(),
+        "inhand {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).expect("utf-8 output")
+}
+
+pub fn fails(args: &[&str]) -> String {
+    let out = inhand(args);
+    assert!(!out.status.success(), "inhand {args:?} should fail");
+    String::from_utf8(out.stderr).expect("utf-8 output")
+}
+
+pub fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
