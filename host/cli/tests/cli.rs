@@ -5,7 +5,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{example, fails, inhand, ok, root, s};
+use common::{example, fails, ok, s};
 
 /// Quantize the example into `dir` and return the package path.
 fn quantize(dir: &Path) -> PathBuf {
