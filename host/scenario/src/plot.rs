@@ -215,12 +215,14 @@ fn draw_breakdown<DB: DrawingBackend>(
     Ok(())
 }
 
+/// One trial's line: label, points (s, count), trigger time (s) and success.
+pub type Trace = (String, Vec<(f64, u32)>, Option<f64>, bool);
+
 /// Count over time (Fig. 8-like for the pencil; the handover's per-period sums).
 pub struct TraceFigure {
     pub title: String,
     pub y_desc: String,
-    /// Per trial: label, points (s, count), trigger time (s) and success.
-    pub traces: Vec<(String, Vec<(f64, u32)>, Option<f64>, bool)>,
+    pub traces: Vec<Trace>,
     pub threshold: u32,
 }
 

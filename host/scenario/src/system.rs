@@ -266,6 +266,9 @@ pub struct RunLog {
     pub images: Vec<(usize, u32, Tensor3<u8>)>,
 }
 
+/// A frame exposed and not yet read out: sequence number, mid-exposure time (us) and images.
+type Exposed = (u32, f64, [Option<Tensor3<u8>>; FINGERS]);
+
 /// Run one trial until the world says it is over or `max_us`.
 pub fn run(
     system: &ValidSystem,
@@ -308,7 +311,7 @@ pub fn run(
         frame_wire_us: 0.0,
         images: Vec::new(),
     };
-    let mut pending: Vec<(u32, f64, [Option<Tensor3<u8>>; FINGERS])> = Vec::new();
+    let mut pending: Vec<Exposed> = Vec::new();
     let cycle_ticks = system.cycle_ticks;
     let mut halt_us = None;
     let mut k: u64 = 0;
@@ -368,7 +371,7 @@ pub fn run(
         }
         // EtherCAT cycle.
         let mut motor_commands: [Option<(bool, f64)>; 3] = [None; 3];
-        if k % cycle_ticks == 0 {
+        if k.is_multiple_of(cycle_ticks) {
             let frame = master.send(outputs);
             log.frame_bytes = frame.len();
             log.frame_wire_us =

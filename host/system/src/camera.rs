@@ -77,14 +77,22 @@ impl CameraConfig {
         if !(self.rate_hz > 0.0 && self.rate_hz.is_finite()) {
             return bad("rate_hz", self.rate_hz, "must be positive");
         }
-        if !(self.exposure_us > 0.0) {
-            return bad("exposure_us", self.exposure_us, "must be positive");
+        if !(self.exposure_us.is_finite() && self.exposure_us > 0.0) {
+            return bad(
+                "exposure_us",
+                self.exposure_us,
+                "must be positive and finite",
+            );
         }
         if !(self.phase_us.is_finite() && self.phase_us >= 0.0) {
             return bad("phase_us", self.phase_us, "must be finite and not negative");
         }
-        if !(self.readout_us >= 0.0) {
-            return bad("readout_us", self.readout_us, "must not be negative");
+        if !(self.readout_us.is_finite() && self.readout_us >= 0.0) {
+            return bad(
+                "readout_us",
+                self.readout_us,
+                "must be finite and not negative",
+            );
         }
         if self.exposure_us + self.readout_us >= self.period_us() {
             return bad(

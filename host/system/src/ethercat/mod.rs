@@ -145,7 +145,7 @@ impl Master {
             cycle: self.cycle,
             ..outputs
         };
-        let f = frame::encode(&[
+        frame::encode(&[
             Datagram {
                 command: Command::Lrd,
                 index: self.index,
@@ -160,8 +160,7 @@ impl Master {
                 data: out.to_bytes().to_vec(),
                 wkc: 0,
             },
-        ]);
-        f
+        ])
     }
 
     /// Check the frame that came back in this cycle (`None`: nothing came back).
