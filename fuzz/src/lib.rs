@@ -227,7 +227,7 @@ pub fn hw_toml(data: &[u8]) {
     );
     match (config.validate(), again.validate()) {
         (Ok(a), Ok(b)) => assert!(
-            (a.timing, a.geometry, &a.program) == (b.timing, b.geometry, &b.program),
+            (a.timing(), a.geometry(), a.program()) == (b.timing(), b.geometry(), b.program()),
             "the printed configuration validates to other timing or geometry"
         ),
         (Err(a), Err(b)) => {

@@ -267,11 +267,11 @@ mod tests {
     use super::*;
 
     #[test]
-    fn truncate_cuts_at_a_character_boundary() {
-        assert_eq!(truncate("short".into(), 10), "short");
-        assert_eq!(truncate("abcdefghijk".into(), 10), "abcdefg...");
+    fn clip_cuts_at_a_character_boundary() {
+        assert_eq!(clip("short", 10), "short");
+        assert_eq!(clip("abcdefghijk", 10), "abcdefghij... (11 bytes)");
         // 'é' is two bytes: a cut inside it moves back to its start.
-        assert_eq!(truncate("aaaaaaéé".into(), 10), "aaaaaa...");
+        assert_eq!(clip("aaaaaaaaaéé", 10), "aaaaaaaaa... (13 bytes)");
     }
 
     #[test]
@@ -284,9 +284,14 @@ mod tests {
         }
         .bounded();
         let text = e.to_string();
-        assert!(text.len() <= "m.onnx: ONNX node `` (): ".len() + 2 * MAX_NAME + MAX_DETAIL);
+        // Each cut text ends in "... (500 bytes)".
+        let marks = 3 * "... (500 bytes)".len();
         assert!(
-            text.contains(&format!("`{}...`", "n".repeat(MAX_NAME - 3))),
+            text.len() <= "m.onnx: ONNX node `` (): ".len() + 2 * NAME_ECHO + DETAIL_ECHO + marks,
+            "{text}"
+        );
+        assert!(
+            text.contains(&format!("`{}... (500 bytes)`", "n".repeat(NAME_ECHO))),
             "{text}"
         );
     }

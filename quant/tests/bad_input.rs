@@ -205,7 +205,7 @@ fn png_kinds_are_read_or_refused_on_purpose() {
     let dir = tempfile::tempdir().unwrap();
     let at = |n: &str| dir.path().join(n);
     let size = (88, 72);
-    let n = 88 * 72;
+    let n: usize = 88 * 72;
     let rgb: Vec<u8> = (0..3 * n).map(|i| (i * 7 % 256) as u8).collect();
     let reference = {
         png_file(

@@ -47,7 +47,7 @@ fn main() {
             .cycle()
             .take(shape.len())
             .collect();
-        Tensor3::from_vec(shape, data)
+        Tensor3::from_vec(shape, data).expect("the data has the shape's length")
     };
     let mut rates = Vec::with_capacity(runs);
     let mut slowest = 0f64;

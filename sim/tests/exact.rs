@@ -26,7 +26,7 @@ fn full_size_inferences_match_golden() {
         let stream = common::stream(seed);
         let image = common::image(seed, 72, 88);
         let sim = acc.run(&stream, &image).unwrap();
-        let golden = infer(&stream, &image);
+        let golden = infer(&stream, &image).unwrap();
         assert_layers_equal(&format!("seed {seed}"), &sim.outputs, &golden.layers);
         // The random records exercise saturation and interior values.
         let conv2 = golden.layers[1].to_i32();

@@ -67,12 +67,11 @@ mod tests {
 
     #[test]
     fn a_cause_named_in_the_message_is_left_out() {
+        // A cause that the context already prints, as an error wrapping an OS error does.
         let io = std::io::Error::new(std::io::ErrorKind::NotFound, "No such file or directory");
-        let e = anyhow::Error::new(quant::QuantError::Io {
-            path: "x.inhand".into(),
-            source: io,
-        })
-        .context("loading the model");
+        let e = anyhow::Error::new(io)
+            .context("x.inhand: No such file or directory")
+            .context("loading the model");
         assert_eq!(
             message(&e),
             "loading the model: x.inhand: No such file or directory"

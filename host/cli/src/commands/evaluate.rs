@@ -59,7 +59,7 @@ pub fn labelled(dir: &Path) -> Result<Vec<Sample>> {
 }
 
 /// Predicted masks of every sample and the metrics over all of them.
-pub fn score(model: &Model, samples: &[Sample]) -> (Vec<Vec<bool>>, MaskMetrics) {
+pub fn score(model: &Model, samples: &[Sample]) -> Result<(Vec<Vec<bool>>, MaskMetrics)> {
     let masks: Vec<Vec<bool>> = samples
         .par_iter()
         .map(|s| model.mask(&s.image))
@@ -69,7 +69,7 @@ pub fn score(model: &Model, samples: &[Sample]) -> (Vec<Vec<bool>>, MaskMetrics)
         .zip(samples)
         .map(|(m, s)| MaskCounts::of(m, s.mask.as_deref().expect("labelled samples")))
         .fold(MaskCounts::default(), |a, b| a + b);
-    (masks, counts.metrics())
+    Ok((masks, counts.metrics()))
 }
 
 /// Contact sheet rows: each sample's image with its true mask and every predicted mask.
@@ -101,7 +101,7 @@ pub fn run(a: Args) -> Result<()> {
     let model =
         Model::load(&a.model).with_context(|| format!("reading model {}", a.model.display()))?;
     let samples = labelled(&a.data)?;
-    let (masks, m) = score(&model, &samples);
+    let (masks, m) = score(&model, &samples)?;
     let e = Evaluation {
         model: a.model.display().to_string(),
         kind: model.kind(),

@@ -284,8 +284,8 @@ fn build(a: BuildArgs) -> Result<()> {
         let test: Vec<Sample> = data.test.iter().map(|e| e.sample.clone()).collect();
         let float = Model::Float(trained.weights.clone());
         let fixed = Model::Package(Box::new(package));
-        let (float_masks, fm) = score(&float, &test);
-        let (int8_masks, im) = score(&fixed, &test);
+        let (float_masks, fm) = score(&float, &test)?;
+        let (int8_masks, im) = score(&fixed, &test)?;
         let agreement = int8_masks
             .iter()
             .zip(&float_masks)
