@@ -17,14 +17,18 @@
 //!   configuration printing the same text and validating the same way; an image or mask encoded
 //!   again as PNG decodes to the same pixels.
 //!
-//! The formats are those of design.md section 4 (record, stream and package), the importers of
-//! `quant::import`, the images of `quant::image` and the hardware configuration of design.md
-//! section 5 (`sim::HwConfig`).
+//! The formats are those of design.md section 4 (record, stream, package and the
+//! microcontroller's flash image), the importers of `quant::import`, the images of
+//! `quant::image`, the hardware configuration of design.md section 5 (`sim::HwConfig`) and the
+//! EtherCAT frames and process data of design.md section 8.3.
 
 use std::error::Error;
 use std::io::Cursor;
 use std::path::Path;
 
+use inhand_system::ethercat::frame;
+use inhand_system::ethercat::pdo::{INPUT_BYTES, Inputs, OUTPUT_BYTES, Outputs};
+use inhand_system::mcu::FlashImage;
 use quant::QuantError;
 use quant::float::FloatWeights;
 use quant::image::Resize;
@@ -74,7 +78,67 @@ pub const CONTRACTS: &[Contract] = &[
         name: "hw_toml",
         check: hw_toml,
     },
+    Contract {
+        name: "flash_image",
+        check: flash_image,
+    },
+    Contract {
+        name: "ethercat_frame",
+        check: ethercat_frame,
+    },
 ];
+
+/// The microcontroller's flash image (`inhand_system::mcu::FlashImage::from_bytes`): a verified
+/// image re-encodes to its own bytes, and its objects rebuild the same image.
+pub fn flash_image(data: &[u8]) {
+    match FlashImage::from_bytes(data) {
+        Err(e) => check_error(&e, None),
+        Ok(image) => {
+            assert!(
+                image.to_bytes() == data,
+                "a flash image does not re-encode to its own bytes"
+            );
+            let again = FlashImage::build(image.objects().to_vec(), image.size())
+                .unwrap_or_else(|e| panic!("the decoded objects fail their own build: {e}"));
+            assert!(
+                again.to_bytes() == data,
+                "the decoded objects build a different image"
+            );
+        }
+    }
+}
+
+/// A received EtherCAT frame (`inhand_system::ethercat::frame::decode`): decoded datagrams
+/// encode to a frame that decodes to the same datagrams, and process data of the right length
+/// decodes and re-encodes to its own bytes where the decoder accepts it.
+pub fn ethercat_frame(data: &[u8]) {
+    match frame::decode(data) {
+        Err(e) => check_error(&e, None),
+        Ok(datagrams) => {
+            let again = frame::decode(&frame::encode(&datagrams))
+                .unwrap_or_else(|e| panic!("an encoded frame does not decode: {e}"));
+            assert!(again == datagrams, "a frame re-encodes to other datagrams");
+            for d in &datagrams {
+                if d.data.len() == INPUT_BYTES
+                    && let Some(inputs) = Inputs::from_bytes(&d.data)
+                {
+                    assert!(
+                        Inputs::from_bytes(&inputs.to_bytes()) == Some(inputs),
+                        "input process data does not survive its encoder"
+                    );
+                }
+                if d.data.len() == OUTPUT_BYTES
+                    && let Some(outputs) = Outputs::from_bytes(&d.data)
+                {
+                    assert!(
+                        Outputs::from_bytes(&outputs.to_bytes()) == Some(outputs),
+                        "output process data does not survive its encoder"
+                    );
+                }
+            }
+        }
+    }
+}
 
 /// An inhand package (`quant::package::Package::from_bytes`).
 pub fn package(data: &[u8]) {

@@ -148,17 +148,18 @@ pub const NAME_ECHO: usize = 48;
 /// [`NAME_ECHO`]) that a message repeats.
 pub const DETAIL_ECHO: usize = 160;
 
-/// `s` cut to at most `max` bytes at a character boundary, with `...` and the full length
-/// when it was cut: messages never repeat more than a few hundred bytes of their input.
+/// `s` cut to at most `max` bytes at a character boundary, ending in `...` when it was cut:
+/// messages never repeat more than a few hundred bytes of their input. Clipping a clipped text
+/// again changes nothing.
 pub fn clip(s: &str, max: usize) -> std::borrow::Cow<'_, str> {
     if s.len() <= max {
         return s.into();
     }
-    let mut end = max;
+    let mut end = max.saturating_sub(3);
     while !s.is_char_boundary(end) {
         end -= 1;
     }
-    format!("{}... ({} bytes)", &s[..end], s.len()).into()
+    format!("{}...", &s[..end]).into()
 }
 
 /// [`clip`] to [`NAME_ECHO`] bytes.
@@ -269,9 +270,10 @@ mod tests {
     #[test]
     fn clip_cuts_at_a_character_boundary() {
         assert_eq!(clip("short", 10), "short");
-        assert_eq!(clip("abcdefghijk", 10), "abcdefghij... (11 bytes)");
+        assert_eq!(clip("abcdefghijk", 10), "abcdefg...");
+        assert_eq!(clip(&clip("abcdefghijk", 10), 10), "abcdefg...");
         // 'é' is two bytes: a cut inside it moves back to its start.
-        assert_eq!(clip("aaaaaaaaaéé", 10), "aaaaaaaaa... (13 bytes)");
+        assert_eq!(clip("aaaaaaéé", 10), "aaaaaa...");
     }
 
     #[test]
@@ -284,14 +286,12 @@ mod tests {
         }
         .bounded();
         let text = e.to_string();
-        // Each cut text ends in "... (500 bytes)".
-        let marks = 3 * "... (500 bytes)".len();
         assert!(
-            text.len() <= "m.onnx: ONNX node `` (): ".len() + 2 * NAME_ECHO + DETAIL_ECHO + marks,
+            text.len() <= "m.onnx: ONNX node `` (): ".len() + 2 * NAME_ECHO + DETAIL_ECHO,
             "{text}"
         );
         assert!(
-            text.contains(&format!("`{}... (500 bytes)`", "n".repeat(NAME_ECHO))),
+            text.contains(&format!("`{}...`", "n".repeat(NAME_ECHO - 3))),
             "{text}"
         );
     }

@@ -1,5 +1,5 @@
 //! The package: one file that carries a quantized network to the microcontroller (design.md
-//! section 4; issue 2).
+//! section 4).
 //!
 //! It is a safetensors container with
 //! - a tensor `stream`, U8, shape `[43, 112]`: the exact bytes the MCU sends, record by record

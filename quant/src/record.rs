@@ -1,5 +1,5 @@
-//! The 112-byte weight record and the 43-record stream of one inference (design.md section 4; seed
-//! 004 section III-C-1: "112 byte for a 3x3 kernel for one output feature and 12 input
+//! The 112-byte weight record and the 43-record stream of one inference (design.md section 4; Fast
+//! Reactive Grasping, Sec. III-C-1: "112 byte for a 3x3 kernel for one output feature and 12 input
 //! features").
 //!
 //! | bytes    | field                                                    |

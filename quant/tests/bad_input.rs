@@ -392,7 +392,7 @@ fn long_names_from_files_are_cut() {
     .unwrap();
     let msg = quant::import::load(&p).unwrap_err().to_string();
     assert!(
-        msg.contains("... (50000 bytes)"),
+        msg.contains(&format!("`{}...`", "t".repeat(quant::error::NAME_ECHO - 3))),
         "{}",
         &msg[..300.min(msg.len())]
     );

@@ -1020,5 +1020,8 @@ fn long_names_in_graphs_are_cut() {
     insert_before(&mut m, "/pool1/MaxPool", new_node(&name, "Tanh", &[]));
     let msg = load_model(&m).unwrap_err().to_string();
     assert!(msg.len() < 400, "{} bytes: {}", msg.len(), &msg[..400]);
-    assert!(msg.contains("... (20000 bytes)"), "{msg}");
+    assert!(
+        msg.contains(&format!("`{}...`", "n".repeat(quant::error::NAME_ECHO - 3))),
+        "{msg}"
+    );
 }

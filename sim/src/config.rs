@@ -90,7 +90,8 @@ impl Default for ImageSize {
 /// 112 data bytes the FPGA's request is answered by `header_bytes` command slots (the record
 /// select), so a record takes `(header_bytes + 112) * ceil(byte_period_ns * f_clk)` cycles.
 /// Default: 740 ns, i.e. 37 cycles at 50 MHz, and one header slot: 113 x 37 = 4,181 cycles =
-/// 83.6 us per record, the IO time of design.md section 5 (Table I's 0.0836 ms for conv1).
+/// 83.6 us per record, the IO time of design.md section 5 (fitted to Table I's conv3 stalls; the
+/// table's conv1 IO of 0.076 ms disagrees, design.md section 10.3).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LinkTiming {
@@ -422,14 +423,21 @@ impl HwConfig {
                 .iter()
                 .rposition(|&b| b == b'\n')
                 .map_or(0, |p| p + 1);
+            let line_end = text[line_start..]
+                .find('\n')
+                .map_or(text.len(), |n| line_start + n);
             SimError::Toml {
                 line: before.iter().filter(|&&b| b == b'\n').count() + 1,
                 column: String::from_utf8_lossy(&before[line_start..])
                     .chars()
                     .count()
                     + 1,
-                message: quant::error::clip(e.message().trim_end(), quant::error::DETAIL_ECHO)
-                    .into_owned(),
+                text: quant::error::clip(
+                    text[line_start..line_end].trim(),
+                    quant::error::NAME_ECHO,
+                )
+                .into_owned(),
+                message: quant::error::clip(e.message().trim_end(), 120).into_owned(),
             }
         })
     }
@@ -653,18 +661,19 @@ mod tests {
         let text = format!("clock_mhz = 50.0\n{} = 1\n", "x".repeat(400));
         let err = HwConfig::from_toml(&text).unwrap_err();
         let msg = err.to_string();
+        let line = format!("{}...", "x".repeat(quant::error::NAME_ECHO - 3));
         assert!(
-            msg.starts_with(
-                "cannot parse hardware configuration at line 2, column 1: unknown field `xxx"
-            ),
+            msg.starts_with(&format!(
+                "cannot parse hardware configuration at line 2, column 1 (`{line}`): unknown field `xxx"
+            )),
             "{msg}"
         );
-        assert!(msg.len() <= 250, "{msg}");
+        assert!(msg.len() <= 300, "{msg}");
         assert!(std::error::Error::source(&err).is_none());
         let err = HwConfig::from_toml("[link]\nheader_bytes = \"é\"").unwrap_err();
         assert!(
             err.to_string()
-                .contains("at line 2, column 16: invalid type"),
+                .contains("at line 2, column 16 (`header_bytes = \"é\"`): invalid type"),
             "{err}"
         );
     }

@@ -49,7 +49,7 @@ pub struct CalibrationTargets {
     pub link_share: f64,
 }
 
-/// the paper's figures, plus this model's 1 % link share.
+/// The paper's figures, plus this model's 1 % link share.
 pub const REFERENCE_TARGETS: CalibrationTargets = CalibrationTargets {
     total_w: 0.244,
     static_w: 0.101,

@@ -53,12 +53,16 @@ pub enum SimError {
         value: String,
         reason: String,
     },
-    /// The TOML text does not parse into a configuration: where and why (the parser's message,
-    /// cut to `quant::error::DETAIL_ECHO` bytes, without the echoed source line).
-    #[error("cannot parse hardware configuration at line {line}, column {column}: {message}")]
+    /// The TOML text does not parse into a configuration: where (line, column and the line's
+    /// text, which names the field, cut to `quant::error::NAME_ECHO` bytes) and why (the
+    /// parser's message cut to 120 bytes, without its own echo of the source).
+    #[error(
+        "cannot parse hardware configuration at line {line}, column {column} (`{text}`): {message}"
+    )]
     Toml {
         line: usize,
         column: usize,
+        text: String,
         message: String,
     },
     /// The image does not match the configured camera geometry.

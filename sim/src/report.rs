@@ -4,7 +4,7 @@
 //! (`{"layers": [...], "total": {...}}`, the total with `mop`, `mean_gops`,
 //! `power_w` and `gop_per_j` added, plus the conv-only figures and the power split).
 //!
-//! The workload is the true 15,225,408 multiplications (15.23 MOP). the paper's Table I prints
+//! The workload is the true 15,225,408 multiplications (15.23 MOP). The paper's Table I prints
 //! 2.05 MOP for conv3 and 16.77 MOP in total, but its own runtimes, OPS columns and 3.58 GOPS
 //! mean only agree with conv3 at 18x22 with 12 -> 12 features, i.e. 0.513 MOP (design.md section 2).
 //!

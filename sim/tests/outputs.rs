@@ -1,4 +1,4 @@
-//! Waveform, trace and report outputs (issue 3 item 7).
+//! Waveform, trace and report outputs.
 
 mod common;
 

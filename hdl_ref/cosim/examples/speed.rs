@@ -1,4 +1,4 @@
-//! Speed comparison (issue 5 item 5): the same inference under Verilator (the RTL test bench)
+//! Speed comparison: the same inference under Verilator (the RTL test bench)
 //! and under `sim`, checked equal first, with both wall times (medians) and their ratio.
 //!
 //! `cargo run --release -p hdl-cosim --example speed [-- PACKAGE IMAGE]`; defaults: the shipped

@@ -1,4 +1,4 @@
-//! One co-simulated inference (issue 5 item 3; design.md section 3, check 2): the same record
+//! One co-simulated inference (design.md section 3, check 2): the same record
 //! stream and image through `quant`'s golden model, the cycle-accurate simulator and the RTL
 //! under Verilator. Every layer's output must be equal bit for bit between all three, and
 //! the RTL's per-layer cycles, stall cycles and passes equal to the simulator's.

@@ -1,4 +1,4 @@
-//! `hdl-cosim`: runs the Verilog reference design of `hdl_ref/` (issue 5; design.md section 5)
+//! `hdl-cosim`: runs the Verilog reference design of `hdl_ref/` (design.md section 5)
 //! under Verilator and checks it against `sim` and `quant`'s golden model, and synthesizes it
 //! with Yosys for the XC7A75T.
 //!

@@ -1,4 +1,4 @@
-//! The Verilated test bench (issue 5 item 2): `hdl_ref/rtl/*.v` and `hdl_ref/tb/` built into
+//! The Verilated test bench: `hdl_ref/rtl/*.v` and `hdl_ref/tb/` built into
 //! one executable with Verilator 5.006 (`-O2`, `--x-assign fast`, `--x-initial 0`, `make -j 2`).
 //!
 //! A build lives in `<work>/verilator-<variant>-<hash>/`, where the hash covers the sources,

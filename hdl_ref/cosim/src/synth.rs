@@ -1,4 +1,4 @@
-//! Synthesis of the reference design (issue 5 item 4): Yosys 0.23 `synth_xilinx -family xc7`
+//! Synthesis of the reference design: Yosys 0.23 `synth_xilinx -family xc7`
 //! on `hdl_ref/rtl/*.v` with top `accelerator`, and its cell counts against the XC7A75T
 //! (design.md section 1: 180 DSP48E1, 105 RAMB36; 47,200 LUTs, 94,400 flip-flops) and against the
 //! paper (Fast Reactive Grasping section III-C: 108 DSP units) and design.md section 5 (78 RAMB36 for the 39

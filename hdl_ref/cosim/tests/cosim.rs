@@ -1,4 +1,4 @@
-//! Co-simulation of the Verilog reference design (issue 5 item 3; design.md sections 3 and 5): for
+//! Co-simulation of the Verilog reference design (design.md sections 3 and 5): for
 //! the shipped packages and for random record streams, images and link rates, the RTL under
 //! Verilator, `sim` and `quant`'s golden model agree bit for bit on every layer, and the RTL
 //! takes the simulator's cycles, stall cycles and passes on every layer. A deliberately

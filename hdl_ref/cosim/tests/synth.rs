@@ -1,4 +1,4 @@
-//! Synthesis of the reference design (issue 5 item 4): Yosys `synth_xilinx -family xc7` must
+//! Synthesis of the reference design: Yosys `synth_xilinx -family xc7` must
 //! give a design that fits the XC7A75T with the paper's 108 DSP48E1 and design.md section 5's 78
 //! RAMB36. The table is printed and written to `<target>/tmp/hdl_ref/synth_report.md`.
 

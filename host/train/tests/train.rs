@@ -95,7 +95,10 @@ fn a_few_steps_lower_the_loss() {
     assert_eq!(m.test.images, 4);
     // The metrics are what quant's float reference measures on the written weights.
     let test: Vec<_> = data.test.iter().map(|e| &e.sample).collect();
-    assert_eq!(m.test, inhand_train::evaluate(&trained.weights, &test).unwrap());
+    assert_eq!(
+        m.test,
+        inhand_train::evaluate(&trained.weights, &test).unwrap()
+    );
 }
 
 #[test]
