@@ -273,7 +273,7 @@ mod tests {
         assert_eq!(clip("abcdefghijk", 10), "abcdefg...");
         assert_eq!(clip(&clip("abcdefghijk", 10), 10), "abcdefg...");
         // 'é' is two bytes: a cut inside it moves back to its start.
-        assert_eq!(clip("aaaaaaéé", 10), "aaaaaa...");
+        assert_eq!(clip("aaaaaaééé", 10), "aaaaaa...");
     }
 
     #[test]

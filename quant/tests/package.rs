@@ -242,7 +242,7 @@ fn the_calibration_report_must_agree_with_the_layers() {
     // A long name taken from the file is cut in the message.
     check(
         &|m| m.calibration.layers[0].name = "x".repeat(10_000),
-        "... (10000 bytes)`, the manifest's is `conv1`",
+        "xxx...`, the manifest's is `conv1`",
     );
     let mut man = p.manifest.clone();
     man.network = "n".repeat(100_000);
