@@ -1,0 +1,1 @@
+//! The teleoperation core shared by every camera-to-robot pipeline.

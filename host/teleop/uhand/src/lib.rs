@@ -1,0 +1,1 @@
+//! The webcam-to-uHand pipeline.
