@@ -280,7 +280,7 @@ impl World for CatchWorld {
 // Trials and the summary
 
 use super::system::RunLog;
-use super::{Experiment, ScenarioError, Setup, SystemSummary, mean_sd, median};
+use super::{Experiment, ScenarioError, Setup, SystemSummary, TrialStart, mean_sd, median};
 use inhand_grasp::{Mode, TriggerConfig};
 use inhand_system::ethercat::pdo::GraspCommand;
 
@@ -469,10 +469,12 @@ impl Experiment for CatchConfig {
         i: u32,
     ) -> Result<(CatchTrial, RunLog), ScenarioError> {
         let config = self;
-        let trial_seed = inhand_rng::mix(seed, i as u64);
-        let mut rng = Rng::new(trial_seed);
+        let TrialStart {
+            seed: trial_seed,
+            mut rng,
+            phase_us,
+        } = setup.trial_start(seed, i);
         let period = setup.system.camera.period_us();
-        let phase_us = rng.f32() as f64 * period;
         let release_us = config.calibration_us;
         let mut world = CatchWorld::new(config.geometry, &mut rng, setup.paint, release_us);
         let log = setup.run(

@@ -13,7 +13,7 @@ use serde::Serialize;
 
 use super::scenes::{self, CX, CY};
 use super::system::{HandState, RunLog, World};
-use super::{Experiment, ScenarioError, Setup, SystemSummary};
+use super::{Experiment, ScenarioError, Setup, SystemSummary, TrialStart};
 use inhand_grasp::{Mode, TriggerConfig};
 use inhand_render::geometry::{Pose, Rgb};
 use inhand_render::objects::ObjectKind;
@@ -287,9 +287,11 @@ impl Experiment for HandoverConfig {
         i: u32,
     ) -> Result<(HandoverTrial, RunLog), ScenarioError> {
         let config = self;
-        let trial_seed = inhand_rng::mix(seed, i as u64);
-        let mut rng = Rng::new(trial_seed);
-        let phase_us = rng.f32() as f64 * setup.system.camera.period_us();
+        let TrialStart {
+            seed: trial_seed,
+            mut rng,
+            phase_us,
+        } = setup.trial_start(seed, i);
         let mut world = HandoverWorld::new(*config, &mut rng, setup.paint);
         let max_us = world.person.arrival_us() + config.person.patience_us + 200_000.0;
         let log = setup.run(&mut world, config.trigger(), trial_seed, phase_us, max_us)?;

@@ -23,6 +23,7 @@ use std::ops::AddAssign;
 
 use inhand_grasp::{ControlStats, Controller, TriggerConfig};
 use inhand_render::geometry::Rgb;
+use inhand_rng::Rng;
 use inhand_system::camera::{CameraError, CameraStats};
 use inhand_system::ethercat::MasterStats;
 use inhand_system::fpga::Fpga;
@@ -107,7 +108,28 @@ pub struct Setup {
     pub keep_images: bool,
 }
 
+/// What every trial of an experiment starts from: its own seed (mixed from the experiment's seed
+/// and the trial index), the random stream drawn from it, and the camera's frame phase (the
+/// stream's first draw, uniform over one frame period).
+pub struct TrialStart {
+    pub seed: u64,
+    pub rng: Rng,
+    pub phase_us: f64,
+}
+
 impl Setup {
+    /// The seed, random stream and camera phase of trial `i` of an experiment run with `seed`.
+    pub fn trial_start(&self, seed: u64, i: u32) -> TrialStart {
+        let seed = inhand_rng::mix(seed, i as u64);
+        let mut rng = Rng::new(seed);
+        let phase_us = rng.f32() as f64 * self.system.camera.period_us();
+        TrialStart {
+            seed,
+            rng,
+            phase_us,
+        }
+    }
+
     /// A setup selecting `object` from `flash`.
     pub fn new(flash: FlashImage, object: &str) -> Result<Self, ScenarioError> {
         let id = flash

@@ -14,7 +14,7 @@ use serde::Serialize;
 
 use super::scenes::{self, CX};
 use super::system::{HandState, RunLog, World};
-use super::{Experiment, ScenarioError, Setup, SystemSummary};
+use super::{Experiment, ScenarioError, Setup, SystemSummary, TrialStart};
 use inhand_grasp::{Mode, TriggerConfig};
 use inhand_render::geometry::{Pose, Rgb};
 use inhand_render::objects::{ObjectKind, Occluder};
@@ -329,9 +329,11 @@ impl Experiment for PencilConfig {
         i: u32,
     ) -> Result<(PencilTrial, RunLog), ScenarioError> {
         let config = self;
-        let trial_seed = inhand_rng::mix(seed, i as u64);
-        let mut rng = Rng::new(trial_seed);
-        let phase_us = rng.f32() as f64 * setup.system.camera.period_us();
+        let TrialStart {
+            seed: trial_seed,
+            mut rng,
+            phase_us,
+        } = setup.trial_start(seed, i);
         let mut world = PencilWorld::new(*config, &mut rng, setup.paint);
         let max_us = config.arm.sweep_mm / config.arm.speed_mm_s * 1e6 + 1e6;
         let log = setup.run(&mut world, config.trigger(), trial_seed, phase_us, max_us)?;
