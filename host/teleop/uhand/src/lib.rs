@@ -3,5 +3,6 @@
 //! flexion in [0, 1] -> servo angles -> pulse widths (`docs/teleop/uhand.md`).
 
 pub mod calibration;
+pub mod command;
 pub mod features;
 pub mod mapping;
