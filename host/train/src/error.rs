@@ -29,11 +29,6 @@ pub enum TrainError {
     },
     #[error(transparent)]
     Quant(#[from] quant::QuantError),
-    #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
 }
 
 pub type Result<T> = std::result::Result<T, TrainError>;

@@ -140,7 +140,7 @@ fn burn_forward_matches_the_float_reference() {
     );
     for e in &data.train {
         let x = Tensor::<4>::from_data(TensorData::new(e.image.clone(), [1, 3, H, W]), &device);
-        let got = net.forward(x).into_data().to_vec::<f32>().unwrap();
+        let got = net.forward(x).into_data().try_to_vec::<f32>().unwrap();
         let want = quant::float::infer(&weights, &e.sample.image).unwrap();
         let want = want.logits().data();
         let worst = got

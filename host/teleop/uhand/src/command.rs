@@ -120,9 +120,9 @@ impl Commander {
     /// second over `dt_s`.
     fn step(&mut self, goal: &[ServoAngle; CHANNELS], rate: f64, dt_s: f64) {
         let max_step = rate * dt_s;
-        for k in 0..CHANNELS {
+        for (k, g) in goal.iter().enumerate() {
             let cur = self.current[k].deg();
-            let delta = (goal[k].deg() - cur).clamp(-max_step, max_step);
+            let delta = (g.deg() - cur).clamp(-max_step, max_step);
             self.current[k] = self.channels.clamp(k, cur + delta);
         }
     }
