@@ -6,3 +6,4 @@ pub mod calibration;
 pub mod command;
 pub mod features;
 pub mod mapping;
+pub mod select;
