@@ -1,1 +1,17 @@
-//! The webcam-to-uHand pipeline.
+//! The webcam-to-uHand pipeline of the MediaPipe-to-uHand paper (MDPI *Technologies* 2025):
+//! the serial protocol, the Arduino Uno firmware (real C, built for the ATmega328P by its
+//! `Makefile` and for the host by `build.rs`), and the simulated PCA9685 and servos that the
+//! firmware's I2C writes drive. `docs/teleop/uhand.md` describes each part.
+
+mod ffi;
+pub mod firmware;
+pub mod hand_sim;
+pub mod pca9685;
+pub mod protocol;
+pub mod servo;
+
+/// Servo channels: thumb, index, middle, ring, little, wrist (PCA9685 outputs 0..=5).
+pub const CHANNELS: usize = 6;
+
+/// The channel names, in channel order.
+pub const CHANNEL_NAMES: [&str; CHANNELS] = ["thumb", "index", "middle", "ring", "little", "wrist"];
