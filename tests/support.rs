@@ -1,11 +1,12 @@
 //! Shared helpers of the tests and benches of every crate: proptest strategies for weight
 //! records, record streams, camera images, small feature maps, float weights and fixed-point
-//! formats; seeded random streams and images; and the small deterministic generators
-//! ([`SplitMix`], [`XorShift64`], [`XorShift64Star`]) for data that need not shrink.
+//! formats; seeded random streams and images; the small deterministic generators
+//! ([`SplitMix`], [`XorShift64`], [`XorShift64Star`]) for data that need not shrink; and
+//! [`apt`], which installs the Debian packages of the tests' external tools.
 //!
 //! The generators keep the exact algorithms the tests, benches and the example-weights
 //! generator were written with, so that every golden value and shipped file made from a seed
-//! stays what it was. This crate depends on `quant` only: `quant`'s own integration tests,
+//! stays what it was. Of the workspace's crates this one depends on `quant` only: `quant`'s own integration tests,
 //! benches and examples use it through a dev-dependency (its unit tests may use the
 //! generators, which hold no `quant` types).
 //!
@@ -14,6 +15,8 @@
 //! 0 or all 255. Every record they produce satisfies [`RecordStream::new`]: zero weights beyond
 //! the layer's Cin and an accumulator bound below 2^31 (a generated bias that breaks the bound
 //! is halved until it holds).
+
+pub mod apt;
 
 use proptest::collection::vec;
 use proptest::prelude::*;

@@ -10,9 +10,10 @@
 //! cannot find the packages. Whatever it cannot install or finds in another version is an
 //! error: the tests that need the tools fail, they never skip.
 
-use std::fs::File;
 use std::path::Path;
 use std::process::Command;
+
+use inhand_tests::apt;
 
 use crate::error::{CosimError, Result};
 
@@ -64,61 +65,21 @@ fn missing() -> Vec<&'static str> {
     packages
 }
 
-fn apt_get(args: &[&str]) -> Result<()> {
-    let command = format!("apt-get {}", args.join(" "));
-    let out = Command::new("apt-get")
-        .args(args)
-        .env("DEBIAN_FRONTEND", "noninteractive")
-        .output()
-        .map_err(|e| CosimError::Install {
-            command: command.clone(),
-            status: "not started".into(),
-            output: e.to_string(),
-        })?;
-    if out.status.success() {
-        return Ok(());
-    }
-    let mut text = String::from_utf8_lossy(&out.stdout).into_owned();
-    text.push_str(&String::from_utf8_lossy(&out.stderr));
-    let tail: Vec<&str> = text.lines().rev().take(8).collect();
-    Err(CosimError::Install {
-        command,
-        status: out.status.to_string(),
-        output: tail.into_iter().rev().collect::<Vec<_>>().join("\n"),
-    })
-}
-
-fn install(packages: &[&str]) -> Result<()> {
-    let mut args = vec![
-        "install",
-        "-y",
-        "--no-install-recommends",
-        "-o",
-        "DPkg::Lock::Timeout=600",
-    ];
-    args.extend_from_slice(packages);
-    if apt_get(&args).is_ok() {
-        return Ok(());
-    }
-    apt_get(&["update", "-o", "DPkg::Lock::Timeout=600"])?;
-    apt_get(&args)
-}
-
-/// Install what `missing` lists, under the lock file in `lock_dir` that serialises installs
-/// between processes (`missing` is asked again once the lock is held).
+/// Install what `missing` lists with the shared installer ([`inhand_tests::apt`]), under the
+/// lock file `hdl-tools.lock` in `lock_dir` that serialises installs between processes.
 fn install_locked(lock_dir: &Path, missing: impl Fn() -> Vec<&'static str>) -> Result<()> {
-    if missing().is_empty() {
-        return Ok(());
-    }
-    std::fs::create_dir_all(lock_dir).map_err(|e| CosimError::io(lock_dir, e))?;
-    let path = lock_dir.join("hdl-tools.lock");
-    let lock = File::create(&path).map_err(|e| CosimError::io(&path, e))?;
-    lock.lock().map_err(|e| CosimError::io(&path, e))?;
-    let packages = missing();
-    if packages.is_empty() {
-        return Ok(());
-    }
-    install(&packages)
+    apt::install_locked(&lock_dir.join("hdl-tools.lock"), missing).map_err(|e| match e {
+        apt::AptError::Install {
+            command,
+            status,
+            output,
+        } => CosimError::Install {
+            command,
+            status,
+            output,
+        },
+        apt::AptError::Lock { path, source } => CosimError::io(path, source),
+    })
 }
 
 /// Make sure the pinned Verilator and Yosys (and g++, make) are installed, installing them

@@ -3,7 +3,12 @@
 //! crate links, so the Rust tests drive the firmware's own code.
 
 const PORTABLE: [&str; 4] = ["protocol.c", "app.c", "pca9685.c", "ring.c"];
-const HOST: [&str; 4] = ["firmware_host.c", "time_host.c", "uart_host.c", "twi_host.c"];
+const HOST: [&str; 4] = [
+    "firmware_host.c",
+    "time_host.c",
+    "uart_host.c",
+    "twi_host.c",
+];
 const HEADERS: [&str; 6] = [
     "hal.h",
     "hal_host.h",

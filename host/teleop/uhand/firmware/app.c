@@ -96,11 +96,12 @@ static void status_reply(struct uh_app *a)
     put_u16(d + 12, c->unknown_func);
     put_u16(d + 14, c->noise);
     put_u16(d + 16, c->ascii_errors);
-    put_u16(d + 18, overflows);
-    put_u16(d + 20, line_errors);
-    put_u16(d + 22, a->pca.nacks);
-    put_u16(d + 24, a->wd_expiries);
-    put_u16(d + 26, a->clamped);
+    put_u16(d + 18, c->truncated);
+    put_u16(d + 20, overflows);
+    put_u16(d + 22, line_errors);
+    put_u16(d + 24, a->pca.nacks);
+    put_u16(d + 26, a->wd_expiries);
+    put_u16(d + 28, a->clamped);
     reply(a, UH_FUNC_STATUS, d, UH_STATUS_LEN);
 }
 
@@ -167,17 +168,23 @@ void uh_app_init(struct uh_app *a, struct uh_hal *hal, const struct uh_config *c
     uh_pca_init(&a->pca, hal);
     a->wd_state = UH_WD_IDLE;
     a->last_frame_us = uh_time_us(hal);
+    a->last_rx_us = a->last_frame_us;
 }
 
 void uh_app_rx(struct uh_app *a, uint8_t byte)
 {
+    a->last_rx_us = uh_time_us(a->hal);
     uh_parser_push(&a->parser, byte, on_frame, a);
 }
 
 void uh_app_tick(struct uh_app *a)
 {
     uint8_t ch;
-    uint32_t idle = uh_time_us(a->hal) - a->last_frame_us;
+    uint32_t now = uh_time_us(a->hal);
+    uint32_t idle = now - a->last_frame_us;
+    if (uh_parser_pending(&a->parser) && now - a->last_rx_us >= UH_RX_GAP_US) {
+        uh_parser_flush(&a->parser, on_frame, a);
+    }
     if (a->wd_state != UH_WD_ACTIVE || idle < (uint32_t)a->cfg.watchdog_ms * 1000u) {
         return;
     }

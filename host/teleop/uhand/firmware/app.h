@@ -45,6 +45,7 @@ struct uh_app {
     uint8_t out_valid;              /* bit n: channel n's PCA9685 registers hold pulse_us[n] */
     uint8_t wd_state;
     uint32_t last_frame_us;
+    uint32_t last_rx_us; /* when the last byte was taken from the ring */
     uint16_t wd_expiries;
     uint16_t clamped; /* channel values changed by clamping */
 };
@@ -52,7 +53,7 @@ struct uh_app {
 void uh_app_init(struct uh_app *a, struct uh_hal *hal, const struct uh_config *cfg);
 /* Feeds one received byte to the parser and runs the commands it completes. */
 void uh_app_rx(struct uh_app *a, uint8_t byte);
-/* Watchdog check against the clock. */
+/* Gives up partial frames after UH_RX_GAP_US of silence; the watchdog check. */
 void uh_app_tick(struct uh_app *a);
 /* One main-loop pass: drain the receive ring, then tick. */
 void uh_app_poll(struct uh_app *a);

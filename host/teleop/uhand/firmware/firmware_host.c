@@ -180,6 +180,16 @@ size_t uh_host_parser_push(struct uh_parser *p, uint8_t byte, uint8_t *out, size
     return s.len;
 }
 
+size_t uh_host_parser_flush(struct uh_parser *p, uint8_t *out, size_t cap)
+{
+    struct frame_sink s;
+    s.out = out;
+    s.cap = cap;
+    s.len = 0;
+    uh_parser_flush(p, collect, &s);
+    return s.len;
+}
+
 void uh_host_parser_counters(const struct uh_parser *p, uint16_t *out)
 {
     out[0] = p->cnt.frames;
@@ -188,4 +198,5 @@ void uh_host_parser_counters(const struct uh_parser *p, uint16_t *out)
     out[3] = p->cnt.unknown_func;
     out[4] = p->cnt.noise;
     out[5] = p->cnt.ascii_errors;
+    out[6] = p->cnt.truncated;
 }

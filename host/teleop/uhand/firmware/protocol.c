@@ -207,3 +207,21 @@ void uh_parser_push(struct uh_parser *p, uint8_t byte, uh_frame_fn on_frame, voi
     p->q[p->qn++] = byte;
     scan(p, on_frame, ctx);
 }
+
+void uh_parser_flush(struct uh_parser *p, uh_frame_fn on_frame, void *ctx)
+{
+    if (p->ascii_on) {
+        p->ascii_on = 0;
+        p->cnt.ascii_errors++;
+    }
+    while (p->qn > 0u) {
+        p->cnt.truncated++;
+        drop_front(p, 1);
+        scan(p, on_frame, ctx);
+    }
+}
+
+uint8_t uh_parser_pending(const struct uh_parser *p)
+{
+    return p->qn > 0u || p->ascii_on;
+}

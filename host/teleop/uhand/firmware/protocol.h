@@ -23,10 +23,11 @@
 #define UH_CHANNELS 6u
 #define UH_MAX_DATA 16u                 /* longest data field the parser accepts */
 #define UH_FRAME_MAX (5u + UH_MAX_DATA) /* header, func, len, data, chk */
-#define UH_ASCII_MAX 40u                /* characters after '$' up to and excluding '\n' */
+#define UH_ASCII_MAX 48u                /* characters after '$' up to and excluding '\n' */
+#define UH_RX_GAP_US 5000u              /* a silence this long ends a partial frame or line */
 
 #define UH_PING_LEN 3u
-#define UH_STATUS_LEN 28u
+#define UH_STATUS_LEN 30u
 #define UH_REPLY_MAX (5u + UH_STATUS_LEN)
 
 /* Receive counters (wrapping 16-bit). */
@@ -37,6 +38,7 @@ struct uh_rx_counters {
     uint16_t unknown_func; /* well-formed frames of an unknown function (ignored) */
     uint16_t noise;        /* bytes skipped while hunting for the header */
     uint16_t ascii_errors; /* ASCII lines that were malformed, too long or mis-checksummed */
+    uint16_t truncated;    /* partial candidates given up after a silence (uh_parser_flush) */
 };
 
 typedef void (*uh_frame_fn)(void *ctx, uint8_t func, const uint8_t *data, uint8_t len);
@@ -59,6 +61,16 @@ void uh_parser_init(struct uh_parser *p);
  * truncated or corrupted one is still found.
  */
 void uh_parser_push(struct uh_parser *p, uint8_t byte, uh_frame_fn on_frame, void *ctx);
+
+/*
+ * Gives up what is pending after a silence on the line: a partial ASCII line (an ASCII error),
+ * and partial frame candidates (each costs its first header byte and counts as truncated;
+ * the bytes after it are scanned again, so a whole frame inside is still found).
+ */
+void uh_parser_flush(struct uh_parser *p, uh_frame_fn on_frame, void *ctx);
+
+/* True when bytes of a partial frame or line are pending. */
+uint8_t uh_parser_pending(const struct uh_parser *p);
 
 /* The data length a known function requires, or -1 for an unknown function. */
 int8_t uh_expected_len(uint8_t func);

@@ -57,6 +57,7 @@ unsafe extern "C" {
     fn uh_host_parser_create() -> *mut UhParser;
     fn uh_host_parser_destroy(p: *mut UhParser);
     fn uh_host_parser_push(p: *mut UhParser, byte: u8, out: *mut u8, cap: usize) -> usize;
+    fn uh_host_parser_flush(p: *mut UhParser, out: *mut u8, cap: usize) -> usize;
     fn uh_host_parser_counters(p: *const UhParser, out: *mut u16);
     fn uh_pca_prescale(osc_hz: u32, pwm_hz: u16) -> u8;
     fn uh_pca_ticks(osc_hz: u32, prescale: u8, pulse_us: u16) -> u16;
@@ -187,10 +188,18 @@ impl Parser {
         out[..n].to_vec()
     }
 
-    /// frames, bad_checksum, bad_length, unknown_func, noise, ascii_errors.
-    pub fn counters(&self) -> [u16; 6] {
-        let mut out = [0u16; 6];
-        // SAFETY: live parser; the C side writes exactly 6 counters.
+    /// Gives up pending partial frames; the frames found behind them, as `push` returns them.
+    pub fn flush(&mut self) -> Vec<u8> {
+        let mut out = [0u8; PARSER_OUT_MAX];
+        // SAFETY: live parser; the C side writes at most `out.len()` bytes.
+        let n = unsafe { uh_host_parser_flush(self.0.as_ptr(), out.as_mut_ptr(), out.len()) };
+        out[..n].to_vec()
+    }
+
+    /// frames, bad_checksum, bad_length, unknown_func, noise, ascii_errors, truncated.
+    pub fn counters(&self) -> [u16; 7] {
+        let mut out = [0u16; 7];
+        // SAFETY: live parser; the C side writes exactly 7 counters.
         unsafe { uh_host_parser_counters(self.0.as_ptr(), out.as_mut_ptr()) };
         out
     }

@@ -67,7 +67,9 @@ impl Default for FirmwareSettings {
 /// Errors of the firmware layer.
 #[derive(Debug, Error, Clone, PartialEq, Eq)]
 pub enum FirmwareError {
-    #[error("channel {channel}: limits min_deg {min} .. max_deg {max} must satisfy min <= max <= 180")]
+    #[error(
+        "channel {channel}: limits min_deg {min} .. max_deg {max} must satisfy min <= max <= 180"
+    )]
     Limits { channel: usize, min: u8, max: u8 },
     #[error("osc_hz {osc_hz} is outside the firmware's 20000000..=30000000")]
     Oscillator { osc_hz: u32 },
@@ -320,18 +322,12 @@ impl FirmwareParser {
 
     /// Feeds one byte; returns the frames it completed.
     pub fn push(&mut self, byte: u8) -> Vec<Frame> {
-        let raw = self.0.push(byte);
-        let mut frames = Vec::new();
-        let mut rest = raw.as_slice();
-        while let [func, len, tail @ ..] = rest {
-            let n = usize::from(*len).min(tail.len());
-            frames.push(Frame {
-                func: *func,
-                data: tail[..n].to_vec(),
-            });
-            rest = &tail[n..];
-        }
-        frames
+        split_frames(&self.0.push(byte))
+    }
+
+    /// What the firmware does after a silence on the line: gives up partial frames and lines.
+    pub fn flush(&mut self) -> Vec<Frame> {
+        split_frames(&self.0.flush())
     }
 
     pub fn counters(&self) -> RxCounters {
@@ -343,6 +339,22 @@ impl FirmwareParser {
             unknown_func: c[3],
             noise: c[4],
             ascii_errors: c[5],
+            truncated: c[6],
         }
     }
+}
+
+/// `func, len, data...` records to frames.
+fn split_frames(raw: &[u8]) -> Vec<Frame> {
+    let mut frames = Vec::new();
+    let mut rest = raw;
+    while let [func, len, tail @ ..] = rest {
+        let n = usize::from(*len).min(tail.len());
+        frames.push(Frame {
+            func: *func,
+            data: tail[..n].to_vec(),
+        });
+        rest = &tail[n..];
+    }
+    frames
 }

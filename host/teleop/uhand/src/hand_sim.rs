@@ -82,7 +82,12 @@ impl HandSim {
         &mut self.firmware
     }
 
-    fn drive(&mut self, out: &Pca9685Output, now_us: u64, load: &[ServoLoad; CHANNELS]) -> [f64; CHANNELS] {
+    fn drive(
+        &mut self,
+        out: &Pca9685Output,
+        now_us: u64,
+        load: &[ServoLoad; CHANNELS],
+    ) -> [f64; CHANNELS] {
         let mut angles = [0.0; CHANNELS];
         for (ch, (servo, angle)) in self.servos.iter_mut().zip(angles.iter_mut()).enumerate() {
             *angle = servo

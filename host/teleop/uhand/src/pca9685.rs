@@ -91,7 +91,9 @@ pub fn tick_us(osc_hz: f64, prescale: u8) -> f64 {
 
 /// `round(pulse / tick)`, limited to 4095: the ticks a driver assuming `osc_hz` programs.
 pub fn ticks_for(pulse_us: f64, osc_hz: f64, prescale: u8) -> u16 {
-    (pulse_us / tick_us(osc_hz, prescale)).round().clamp(0.0, 4095.0) as u16
+    (pulse_us / tick_us(osc_hz, prescale))
+        .round()
+        .clamp(0.0, 4095.0) as u16
 }
 
 /// The PWM counter's timing while the outputs run.
@@ -185,7 +187,12 @@ impl Pca9685Sim {
     pub fn register(&self, reg: u8) -> u8 {
         match reg {
             MODE1 => {
-                (self.regs[0] & !MODE1_RESTART) | if self.restart_pending { MODE1_RESTART } else { 0 }
+                (self.regs[0] & !MODE1_RESTART)
+                    | if self.restart_pending {
+                        MODE1_RESTART
+                    } else {
+                        0
+                    }
             }
             0xFA..=0xFD => 0,
             _ => self.regs[usize::from(reg)],
@@ -370,7 +377,12 @@ mod tests {
         let t = out.timing.unwrap();
         assert_eq!(t.origin_us, 1500.0);
         let tick = tick_us(25.0e6, 30);
-        assert_eq!(out.channels[0], ChannelOutput::Pulse { width_us: 307.0 * tick });
+        assert_eq!(
+            out.channels[0],
+            ChannelOutput::Pulse {
+                width_us: 307.0 * tick
+            }
+        );
         assert_eq!(out.channels[1], ChannelOutput::Off);
         s.apply(&write(&[MODE1, MODE1_AI | MODE1_SLEEP], 2000));
         assert_eq!(s.register(MODE1) & MODE1_RESTART, MODE1_RESTART);
@@ -424,7 +436,8 @@ mod tests {
             seen.push(osc);
         }
         assert_eq!(Pca9685Config::board(0x40, 7), Pca9685Config::board(0x40, 7));
-        let spread = seen.iter().cloned().fold(f64::MIN, f64::max) - seen.iter().cloned().fold(f64::MAX, f64::min);
+        let spread = seen.iter().cloned().fold(f64::MIN, f64::max)
+            - seen.iter().cloned().fold(f64::MAX, f64::min);
         assert!(spread > 1.5e6, "spread {spread}");
     }
 }

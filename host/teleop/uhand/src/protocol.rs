@@ -17,9 +17,11 @@ pub const BAUD: u32 = 115_200;
 /// Longest data field of a command frame the firmware accepts (`UH_MAX_DATA`).
 pub const MAX_COMMAND_DATA: usize = 16;
 /// Longest ASCII line after `$`, up to and excluding `\n` (`UH_ASCII_MAX`).
-pub const MAX_ASCII_LINE: usize = 40;
+pub const MAX_ASCII_LINE: usize = 48;
+/// A silence this long ends a partial frame or line at the firmware (`UH_RX_GAP_US`).
+pub const RX_GAP_US: u64 = 5000;
 /// Data length of the STATUS reply.
-pub const STATUS_LEN: usize = 28;
+pub const STATUS_LEN: usize = 30;
 
 /// Function codes.
 pub mod func {
@@ -51,7 +53,11 @@ pub enum ProtocolError {
     #[error("frame data of {len} bytes is longer than the 255 a length byte can say")]
     DataTooLong { len: usize },
     #[error("reply of function 0x{func:02X} has {len} data bytes, expected {expected}")]
-    ReplyLength { func: u8, len: usize, expected: usize },
+    ReplyLength {
+        func: u8,
+        len: usize,
+        expected: usize,
+    },
     #[error("function 0x{func:02X} is not a reply")]
     NotAReply { func: u8 },
     #[error("STATUS reply: watchdog state {value} is not 0..=3")]
@@ -62,13 +68,16 @@ pub enum ProtocolError {
 pub fn checksum(func: u8, data: &[u8]) -> u8 {
     let sum = data
         .iter()
-        .fold(func.wrapping_add(data.len() as u8), |s, &b| s.wrapping_add(b));
+        .fold(func.wrapping_add(data.len() as u8), |s, &b| {
+            s.wrapping_add(b)
+        });
     !sum
 }
 
 /// A whole frame: header, function, length, data, checksum.
 pub fn encode_frame(func: u8, data: &[u8]) -> Result<Vec<u8>, ProtocolError> {
-    let len = u8::try_from(data.len()).map_err(|_| ProtocolError::DataTooLong { len: data.len() })?;
+    let len =
+        u8::try_from(data.len()).map_err(|_| ProtocolError::DataTooLong { len: data.len() })?;
     let mut out = Vec::with_capacity(5 + data.len());
     out.extend_from_slice(&HEADER);
     out.push(func);
@@ -128,7 +137,11 @@ impl Command {
 pub fn encode_ascii(pulses: &[u16; CHANNELS]) -> String {
     let body = format!(
         "P,{}",
-        pulses.iter().map(u16::to_string).collect::<Vec<_>>().join(",")
+        pulses
+            .iter()
+            .map(u16::to_string)
+            .collect::<Vec<_>>()
+            .join(",")
     );
     let x = body.bytes().fold(0u8, |x, b| x ^ b);
     format!("${body}*{x:02X}\r\n")
@@ -156,6 +169,8 @@ pub struct RxCounters {
     pub noise: u16,
     /// Malformed, over-long or mis-checksummed ASCII lines.
     pub ascii_errors: u16,
+    /// Partial candidates given up after a silence ([`Decoder::flush`]).
+    pub truncated: u16,
 }
 
 /// Which side's framing rules a [`Decoder`] applies.
@@ -250,6 +265,22 @@ impl Decoder {
         }
         self.q.push(byte);
         self.scan(&mut frames);
+        frames
+    }
+
+    /// Gives up what is pending, as the firmware does after [`RX_GAP_US`] of silence: a
+    /// partial ASCII line (an ASCII error) and partial frame candidates (each costs its first
+    /// header byte and counts as truncated; the bytes after it are scanned again).
+    pub fn flush(&mut self) -> Vec<Frame> {
+        let mut frames = Vec::new();
+        if self.ascii.take().is_some() {
+            bump(&mut self.counters.ascii_errors);
+        }
+        while !self.q.is_empty() {
+            bump(&mut self.counters.truncated);
+            self.q.remove(0);
+            self.scan(&mut frames);
+        }
         frames
     }
 
@@ -436,12 +467,13 @@ impl Reply {
                     unknown_func: u16_at(12),
                     noise: u16_at(14),
                     ascii_errors: u16_at(16),
+                    truncated: u16_at(18),
                 },
-                overflows: u16_at(18),
-                line_errors: u16_at(20),
-                twi_nacks: u16_at(22),
-                watchdog_expiries: u16_at(24),
-                clamped: u16_at(26),
+                overflows: u16_at(20),
+                line_errors: u16_at(22),
+                twi_nacks: u16_at(24),
+                watchdog_expiries: u16_at(26),
+                clamped: u16_at(28),
             }),
         })
     }
@@ -470,7 +502,13 @@ mod tests {
         assert_eq!(line, format!("${body}*{x:02X}\r\n"));
         let mut d = Decoder::new(Side::Firmware);
         let frames = d.push_all(line.as_bytes());
-        assert_eq!(frames, vec![Frame { func: func::SET_PULSES, data: Command::SetPulses([1500; 6]).data() }]);
+        assert_eq!(
+            frames,
+            vec![Frame {
+                func: func::SET_PULSES,
+                data: Command::SetPulses([1500; 6]).data()
+            }]
+        );
         let bad = line.replace("*", "0*");
         assert!(d.push_all(bad.as_bytes()).is_empty());
         assert_eq!(d.counters().ascii_errors, 1);
@@ -482,7 +520,10 @@ mod tests {
             encode_frame(0x40, &[0; 256]),
             Err(ProtocolError::DataTooLong { len: 256 })
         );
-        assert_eq!(encode_frame(func::PING, &[]).unwrap(), Command::Ping.encode());
+        assert_eq!(
+            encode_frame(func::PING, &[]).unwrap(),
+            Command::Ping.encode()
+        );
     }
 
     #[test]

@@ -136,7 +136,10 @@ pub enum ServoLoad {
 pub enum ServoSignal {
     /// No pulses: the servo does not drive (holds where it is).
     None,
-    Pulses { width_us: f64, timing: PwmTiming },
+    Pulses {
+        width_us: f64,
+        timing: PwmTiming,
+    },
 }
 
 impl ServoSignal {
@@ -259,15 +262,25 @@ impl ServoSim {
             return;
         }
         let target = self.config.angle_for(r);
-        self.motor_deg = step(self.motor_deg, target, dt_us * 1e-6, self.config.slew_deg_s(load), self.config.0.tau_s);
+        self.motor_deg = step(
+            self.motor_deg,
+            target,
+            dt_us * 1e-6,
+            self.config.slew_deg_s(load),
+            self.config.0.tau_s,
+        );
         let half = self.config.0.backlash_deg / 2.0;
-        self.shaft_deg = self.shaft_deg.clamp(self.motor_deg - half, self.motor_deg + half);
+        self.shaft_deg = self
+            .shaft_deg
+            .clamp(self.motor_deg - half, self.motor_deg + half);
     }
 }
 
 /// The first period start at or after `t_us`.
 fn next_period_start(t_us: f64, timing: PwmTiming) -> f64 {
-    let k = ((t_us - timing.origin_us) / timing.period_us).ceil().max(0.0);
+    let k = ((t_us - timing.origin_us) / timing.period_us)
+        .ceil()
+        .max(0.0);
     timing.origin_us + k * timing.period_us
 }
 
@@ -310,11 +323,21 @@ mod tests {
         ServoSim::new(ServoConfig::new(ServoSettings::default()).unwrap(), 90.0)
     }
 
-    fn run(s: &mut ServoSim, signal: ServoSignal, from_us: u64, to_us: u64, load: ServoLoad) -> Vec<(u64, f64)> {
+    fn run(
+        s: &mut ServoSim,
+        signal: ServoSignal,
+        from_us: u64,
+        to_us: u64,
+        load: ServoLoad,
+    ) -> Vec<(u64, f64)> {
         (from_us..=to_us)
             .step_by(100)
             .map(|t| {
-                let o = s.tick(ServoInput { now_us: t, signal, load });
+                let o = s.tick(ServoInput {
+                    now_us: t,
+                    signal,
+                    load,
+                });
                 (t, o.angle_deg)
             })
             .collect()
@@ -329,7 +352,11 @@ mod tests {
         for (t, a) in &trace {
             assert!((a - 90.0).abs() < 1e-9, "moved at {t}: {a}");
         }
-        let moved = s.tick(ServoInput { now_us: 61_000, signal: pulses(2166.7), load: ServoLoad::Free });
+        let moved = s.tick(ServoInput {
+            now_us: 61_000,
+            signal: pulses(2166.7),
+            load: ServoLoad::Free,
+        });
         assert!(moved.angle_deg > 90.0);
     }
 
@@ -341,15 +368,25 @@ mod tests {
             // 60 degrees up from 90: 2166.67 us, changed after 20.1 ms, latched at 40 ms.
             let w = 500.0 + 150.0 / 180.0 * 2000.0;
             let trace = run(&mut s, pulses(w), 20_200, 400_000, load);
-            let cross = |level: f64| trace.iter().find(|(_, a)| *a >= level).unwrap().0 as f64 * 1e-6 - 0.04;
+            let cross = |level: f64| {
+                trace.iter().find(|(_, a)| *a >= level).unwrap().0 as f64 * 1e-6 - 0.04
+            };
             let slew = 60.0 / per60;
             // half-way (30 degrees) lies in the slew-limited phase: 30 / slew exactly
-            assert!((cross(120.0) - 30.0 / slew).abs() <= 1.0e-4, "{load:?}: {}", cross(120.0));
+            assert!(
+                (cross(120.0) - 30.0 / slew).abs() <= 1.0e-4,
+                "{load:?}: {}",
+                cross(120.0)
+            );
             // the knee at slew * tau below the target, then exponential with tau
             let knee = slew * 0.03;
             let t_knee = (60.0 - knee) / slew;
             let t_90 = t_knee + 0.03 * (knee / 6.0).ln();
-            assert!((cross(144.0) - t_90).abs() <= 1.0e-4, "{load:?}: {} vs {t_90}", cross(144.0));
+            assert!(
+                (cross(144.0) - t_90).abs() <= 1.0e-4,
+                "{load:?}: {} vs {t_90}",
+                cross(144.0)
+            );
             // 60 degrees within 10 % of the datasheet's time
             assert!(cross(150.0 - 6.0) < per60 * 1.1);
         }
@@ -361,7 +398,11 @@ mod tests {
         run(&mut s, pulses(1500.0), 0, 100_000, ServoLoad::Free);
         let held = run(&mut s, pulses(1503.0), 100_100, 200_000, ServoLoad::Free);
         assert!(held.iter().all(|(_, a)| (a - 90.0).abs() < 1e-9));
-        let o = s.tick(ServoInput { now_us: 300_000, signal: pulses(1504.0), load: ServoLoad::Free });
+        let o = s.tick(ServoInput {
+            now_us: 300_000,
+            signal: pulses(1504.0),
+            load: ServoLoad::Free,
+        });
         assert_eq!(o.reference_us, Some(1504.0));
         assert!(o.angle_deg > 90.3);
     }
@@ -372,27 +413,68 @@ mod tests {
         run(&mut s, pulses(1500.0), 0, 20_100, ServoLoad::Free);
         // 5 degrees (< slew * tau = 15): pure exponential from the latch at 40 ms
         let w = 1500.0 + 5.0 / 180.0 * 2000.0;
-        s.tick(ServoInput { now_us: 40_000, signal: pulses(w), load: ServoLoad::Free });
-        let o = s.tick(ServoInput { now_us: 70_000, signal: pulses(w), load: ServoLoad::Free });
+        s.tick(ServoInput {
+            now_us: 40_000,
+            signal: pulses(w),
+            load: ServoLoad::Free,
+        });
+        let o = s.tick(ServoInput {
+            now_us: 70_000,
+            signal: pulses(w),
+            load: ServoLoad::Free,
+        });
         let expect = 95.0 - 5.0 * (-1.0f64).exp();
-        assert!((o.angle_deg - expect).abs() < 1e-9, "{} vs {expect}", o.angle_deg);
+        assert!(
+            (o.angle_deg - expect).abs() < 1e-9,
+            "{} vs {expect}",
+            o.angle_deg
+        );
     }
 
     #[test]
     fn backlash_leaves_the_shaft_behind_on_reversal() {
-        let cfg = ServoConfig::new(ServoSettings { backlash_deg: 2.0, ..ServoSettings::default() }).unwrap();
+        let cfg = ServoConfig::new(ServoSettings {
+            backlash_deg: 2.0,
+            ..ServoSettings::default()
+        })
+        .unwrap();
         let mut s = ServoSim::new(cfg, 90.0);
-        run(&mut s, pulses(1500.0 + 10.0 / 0.09), 0, 400_000, ServoLoad::Free);
-        let o = s.tick(ServoInput { now_us: 400_100, signal: pulses(1500.0 + 10.0 / 0.09), load: ServoLoad::Free });
+        run(
+            &mut s,
+            pulses(1500.0 + 10.0 / 0.09),
+            0,
+            400_000,
+            ServoLoad::Free,
+        );
+        let o = s.tick(ServoInput {
+            now_us: 400_100,
+            signal: pulses(1500.0 + 10.0 / 0.09),
+            load: ServoLoad::Free,
+        });
         assert!((o.motor_deg - 100.0).abs() < 1e-3);
-        assert!((o.angle_deg - 99.0).abs() < 1e-3, "shaft trails by half the play");
+        assert!(
+            (o.angle_deg - 99.0).abs() < 1e-3,
+            "shaft trails by half the play"
+        );
     }
 
     #[test]
     fn settings_are_checked() {
-        let bad = ServoSettings { tau_s: f64::NAN, ..ServoSettings::default() };
-        assert!(matches!(ServoConfig::new(bad), Err(ServoError::Field { field: "tau_s", .. })));
-        let empty = ServoSettings { pulse_min_us: 2500.0, ..ServoSettings::default() };
-        assert!(matches!(ServoConfig::new(empty), Err(ServoError::PulseRange { .. })));
+        let bad = ServoSettings {
+            tau_s: f64::NAN,
+            ..ServoSettings::default()
+        };
+        assert!(matches!(
+            ServoConfig::new(bad),
+            Err(ServoError::Field { field: "tau_s", .. })
+        ));
+        let empty = ServoSettings {
+            pulse_min_us: 2500.0,
+            ..ServoSettings::default()
+        };
+        assert!(matches!(
+            ServoConfig::new(empty),
+            Err(ServoError::PulseRange { .. })
+        ));
     }
 }
