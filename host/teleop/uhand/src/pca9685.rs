@@ -130,7 +130,8 @@ pub struct Pca9685Stats {
     pub writes: u64,
     /// PRE_SCALE writes ignored because SLEEP was clear.
     pub ignored_prescale: u64,
-    /// Transactions addressed to this device that failed (nothing or part latched).
+    /// Transactions whose address this device acknowledged but whose data failed (data NACK or
+    /// bus error: the acknowledged bytes are latched).
     pub failed: u64,
 }
 

@@ -304,6 +304,42 @@ pub fn step(theta: f64, target: f64, dt: f64, slew: f64, tau: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    /// Plain reference of [`step`]: explicit Euler with 1 us steps.
+    fn euler(mut theta: f64, target: f64, dt: f64, slew: f64, tau: f64) -> f64 {
+        let h = 1e-6;
+        let n = (dt / h).round() as usize;
+        for _ in 0..n {
+            theta += ((target - theta) / tau).clamp(-slew, slew) * h;
+        }
+        theta
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+        #[test]
+        fn step_is_the_ode_solution(
+            theta in 0.0f64..180.0, target in 0.0f64..180.0, ms in 0u32..300,
+            slew in 200.0f64..800.0, tau in 0.01f64..0.1,
+        ) {
+            let dt = f64::from(ms) * 1e-3;
+            let exact = step(theta, target, dt, slew, tau);
+            prop_assert!((exact - euler(theta, target, dt, slew, tau)).abs() < 2e-3);
+            // never past the target
+            prop_assert!((exact - theta) * (target - theta) >= 0.0);
+            prop_assert!((target - exact).abs() <= (target - theta).abs() + 1e-12);
+        }
+
+        #[test]
+        fn steps_compose(
+            theta in 0.0f64..180.0, target in 0.0f64..180.0, a in 0.0f64..0.2, b in 0.0f64..0.2,
+        ) {
+            let two = step(step(theta, target, a, 500.0, 0.03), target, b, 500.0, 0.03);
+            prop_assert!((two - step(theta, target, a + b, 500.0, 0.03)).abs() < 1e-9);
+        }
+    }
 
     fn timing() -> PwmTiming {
         PwmTiming {
