@@ -1,6 +1,6 @@
 //! Per-user calibration: the open-hand and fist distances of every finger, the open and fist
 //! joint angles, and the wrist roll of the calibration pose (MediaPipe-to-uHand paper, Sec. 3.2.3,
-//! which names d_min and d_max but not how they are found; `docs/teleop/uhand.md` section 2.3).
+//! which names d_min and d_max but not how they are found; `docs/teleop/uhand.md` section 6.3).
 //!
 //! A session holds the hand open, then closes it into a fist (the shipped calibration script:
 //! 2 s each). Each value is the median over the frames of its phase, so a few noisy or outlier

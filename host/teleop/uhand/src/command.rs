@@ -1,6 +1,6 @@
 //! The command stage: from the filtered servo targets of each frame (or their absence) to the
 //! six servo angles sent, with the behaviour of a hand that leaves the camera and of jumps
-//! (`docs/teleop/uhand.md` section 2.6). The paper gives none of this (*assumption*):
+//! (`docs/teleop/uhand.md` section 6.6). The paper gives none of this (*assumption*):
 //!
 //! - A target is followed at no more than `max_rate` degrees per second (720 by default), so an
 //!   outlier that gets through the filter moves a servo by at most one frame's worth of travel.
@@ -12,7 +12,8 @@
 
 use thiserror::Error;
 
-use crate::mapping::{CHANNELS, Channels, ServoAngle};
+use crate::CHANNELS;
+use crate::mapping::{Channels, ServoAngle};
 
 /// A command-stage setting out of range.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -99,7 +100,7 @@ impl Commander {
         for (k, &n) in config.neutral.iter().enumerate() {
             if !n.is_finite() {
                 return Err(CommandError::Setting {
-                    field: crate::mapping::CHANNEL_NAMES[k],
+                    field: crate::CHANNEL_NAMES[k],
                     value: n,
                     reason: "neutral angle must be finite",
                 });

@@ -1,6 +1,6 @@
 //! What the pipeline measures on one hand's 21 landmarks: the base-to-tip distance and the
 //! three-point angle of each finger, the palm length and the wrist roll (MediaPipe-to-uHand paper,
-//! Sec. 3.2.3; `docs/teleop/uhand.md` section 2).
+//! Sec. 3.2.3; `docs/teleop/uhand.md` section 6).
 //!
 //! Landmarks arrive in MediaPipe's normalised image coordinates (x by the image width, y by its
 //! height, z relative to the wrist in the scale of x). [`to_pixels`] makes the three axes one
@@ -11,7 +11,7 @@
 //!
 //! Distances are divided by the palm length (wrist to middle MCP): the paper calls its distance
 //! map independent of the hand's distance to the camera, which holds only once the distance is
-//! normalised (*assumption*, the document's section 2.2).
+//! normalised (*assumption*, the document's section 6.2).
 
 use thiserror::Error;
 

@@ -1,5 +1,5 @@
 //! From measured features to servo angles and pulse widths (MediaPipe-to-uHand paper, Sec. 3.2.3
-//! and Fig. 2; `docs/teleop/uhand.md` section 2.4).
+//! and Fig. 2; `docs/teleop/uhand.md` section 6.4).
 //!
 //! A finger's flexion is n = (d - d_min) / (d_max - d_min), clamped to [0, 1] (0 fully bent,
 //! 1 fully extended), from the base-to-tip distance (the paper's map) or from the middle joint's
@@ -18,12 +18,7 @@ use thiserror::Error;
 
 use crate::calibration::Calibration;
 use crate::features::{Features, Finger, wrap_deg};
-
-/// Number of servo channels: thumb, index, middle, ring, little, wrist.
-pub const CHANNELS: usize = 6;
-
-/// The channels' names, in servo order.
-pub const CHANNEL_NAMES: [&str; CHANNELS] = ["thumb", "index", "middle", "ring", "little", "wrist"];
+use crate::{CHANNEL_NAMES, CHANNELS};
 
 /// Which feature drives a finger's flexion.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]

@@ -1,4 +1,4 @@
-//! Which hand of a frame drives the robot (`docs/teleop/uhand.md` section 2.5). MediaPipe
+//! Which hand of a frame drives the robot (`docs/teleop/uhand.md` section 6.5). MediaPipe
 //! reports each hand with a handedness label that flips now and then, and a second hand may walk
 //! into the picture; the paper assumes one hand (*assumption*, from MediaPipe's public issue
 //! reports):
