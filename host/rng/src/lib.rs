@@ -1,7 +1,8 @@
 //! Seeded random streams: PCG-64 (MCG variant, `rand_pcg`) behind a few helpers, shared by
 //! the dataset renderer (`inhand-render`: scenes, noise) and the in-hand system's fault
 //! injection (`inhand-system`: dropped and torn camera images, corrupted link records, lost
-//! EtherCAT frames), so that neither depends on the other. Depends on nothing of the project.
+//! EtherCAT frames) and the teleoperation's synthetic operator and landmark noise
+//! (`inhand-teleop`), so that none depends on another. Depends on nothing of the project.
 //!
 //! Only integer PRNG output and plain arithmetic are used to turn it into numbers (no
 //! distribution code of another crate whose algorithm could change), so a seed always gives
@@ -37,6 +38,27 @@ impl Rng {
     /// Uniform in [0, 1) with 24 bits of resolution.
     pub fn f32(&mut self) -> f32 {
         (self.u64() >> 40) as f32 / (1u64 << 24) as f32
+    }
+
+    /// Uniform in [0, 1) with 53 bits of resolution.
+    pub fn f64(&mut self) -> f64 {
+        (self.u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform in [lo, hi) in double precision.
+    pub fn range_f64(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.f64()
+    }
+
+    /// True with probability `p`, in double precision (for per-frame rates of 0.1 % and less).
+    pub fn chance_f64(&mut self, p: f64) -> bool {
+        self.f64() < p
+    }
+
+    /// Approximately standard normal in double precision (Irwin-Hall, 4 terms; range +-3.46).
+    pub fn normal_f64(&mut self) -> f64 {
+        let s: f64 = (0..4).map(|_| self.f64()).sum();
+        (s - 2.0) * 3.0f64.sqrt()
     }
 
     /// Uniform in [lo, hi).
@@ -104,6 +126,17 @@ mod tests {
             assert_eq!(i, b.int(-3, 4));
             assert!((-3..=4).contains(&i));
         }
+        let (mut sum, mut sq) = (0.0, 0.0);
+        for _ in 0..20_000 {
+            let u = a.range_f64(-1.0, 2.0);
+            assert!((-1.0..2.0).contains(&u));
+            let n = a.normal_f64();
+            assert!(n.abs() <= 3.47);
+            sum += n;
+            sq += n * n;
+        }
+        // Irwin-Hall with 4 terms is scaled to unit variance.
+        assert!((sum / 20_000.0).abs() < 0.03 && (sq / 20_000.0 - 1.0).abs() < 0.05);
         assert_ne!(Rng::new(1).u64(), Rng::new(2).u64());
         assert_ne!(mix(5, 0), mix(5, 1));
     }
