@@ -71,7 +71,11 @@ impl OperatorError {
 
 /// Read a UTF-8 text file of at most `limit` bytes without reading past the limit (so
 /// `/dev/zero` costs `limit + 1` bytes).
-pub(crate) fn read_text(path: &Path, limit: u64, what: &'static str) -> Result<String, OperatorError> {
+pub(crate) fn read_text(
+    path: &Path,
+    limit: u64,
+    what: &'static str,
+) -> Result<String, OperatorError> {
     let shown = path.display().to_string();
     let io = |source| OperatorError::Io {
         path: shown.clone(),
@@ -99,9 +103,15 @@ pub(crate) fn read_text(path: &Path, limit: u64, what: &'static str) -> Result<S
 pub(crate) fn line_column(text: &str, at: usize) -> (usize, usize) {
     let at = at.min(text.len());
     let before = &text.as_bytes()[..at];
-    let line_start = before.iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1);
+    let line_start = before
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .map_or(0, |p| p + 1);
     let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
-    let column = String::from_utf8_lossy(&before[line_start..]).chars().count() + 1;
+    let column = String::from_utf8_lossy(&before[line_start..])
+        .chars()
+        .count()
+        + 1;
     (line, column)
 }
 
@@ -114,7 +124,10 @@ pub(crate) fn parse_toml<T: serde::de::DeserializeOwned>(
         let (line, column) = line_column(text, e.span().map_or(0, |s| s.start));
         let mut message = e.message().trim_end().to_string();
         if message.len() > 200 {
-            let cut = (0..=200).rev().find(|&i| message.is_char_boundary(i)).unwrap_or(0);
+            let cut = (0..=200)
+                .rev()
+                .find(|&i| message.is_char_boundary(i))
+                .unwrap_or(0);
             message.truncate(cut);
             message.push_str("...");
         }

@@ -353,9 +353,8 @@ impl HandGeometry {
         let ry = |a: f64| Rotation3::from_axis_angle(&Vector3::y_axis(), a);
         let rz = |a: f64| Rotation3::from_axis_angle(&Vector3::z_axis(), a);
         let along = |r: &Rotation3<f64>, len: f64| r * Vector3::new(0.0, len, 0.0);
-        let pad = |r: &Rotation3<f64>, len: f64| {
-            r * Vector3::new(0.0, PAD_ALONG * len, PAD_PALMAR * len)
-        };
+        let pad =
+            |r: &Rotation3<f64>, len: f64| r * Vector3::new(0.0, PAD_ALONG * len, PAD_PALMAR * len);
 
         let mut kp = [Vector3::zeros(); KEYPOINTS];
         let mut pads = [Vector3::zeros(); 5];

@@ -116,6 +116,16 @@ impl Operator {
         }
     }
 
+    /// The same subject's other hand (the mirror image), with the same script and timing.
+    pub fn other_hand(&self) -> Operator {
+        let side = self.profile.side().other();
+        Operator {
+            profile: self.profile.with_side(side),
+            geometry: HandGeometry::new(self.profile.scale(), side),
+            ..self.clone()
+        }
+    }
+
     pub fn profile(&self) -> &Profile {
         &self.profile
     }
@@ -208,7 +218,10 @@ mod tests {
         for i in 0..=200 {
             let h = o.sample(i as f64 * step);
             for [u, v] in h.pixels {
-                assert!((0.0..640.0).contains(&u) && (0.0..480.0).contains(&v), "{u} {v}");
+                assert!(
+                    (0.0..640.0).contains(&u) && (0.0..480.0).contains(&v),
+                    "{u} {v}"
+                );
             }
             assert!((h.keypoints[0][2] - 0.45).abs() < 1e-12);
             let mean: Vector3<f64> = [0, 5, 9, 17]
@@ -234,7 +247,10 @@ mod tests {
             let j = o.joints(i as f64 * first_hold_end / 90.0);
             max = max.max(j.index.mcp_abd.abs());
         }
-        assert!(max > 0.0 && max <= 3f64.sqrt() * 0.3f64.to_radians() + 1e-12, "{max}");
+        assert!(
+            max > 0.0 && max <= 3f64.sqrt() * 0.3f64.to_radians() + 1e-12,
+            "{max}"
+        );
     }
 
     #[test]

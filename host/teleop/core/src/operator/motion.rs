@@ -132,7 +132,12 @@ impl Tremor {
 
 /// Joint angles at `t`: the timeline delayed by each group's onset offset, plus tremor,
 /// clamped into the joint limits.
-pub(crate) fn joints_at(timeline: &Timeline, tremor: &Tremor, onset_s: &[f64; 6], t: f64) -> JointAngles {
+pub(crate) fn joints_at(
+    timeline: &Timeline,
+    tremor: &Tremor,
+    onset_s: &[f64; 6],
+    t: f64,
+) -> JointAngles {
     let a: [f64; JOINTS] = std::array::from_fn(|j| {
         timeline.joint(j, t - onset_s[JOINT_GROUP[j]]) + tremor.joint(j, t)
     });

@@ -100,7 +100,12 @@ impl ProfileConfig {
         }
         check("scale", self.scale, bounds::SCALE, "")?;
         check("distance_m", self.distance_m, bounds::DISTANCE_M, " m")?;
-        check_range("transition_s", self.transition_s, bounds::TRANSITION_S, " s")?;
+        check_range(
+            "transition_s",
+            self.transition_s,
+            bounds::TRANSITION_S,
+            " s",
+        )?;
         check_range("hold_s", self.hold_s, bounds::HOLD_S, " s")?;
         check("tremor_deg", self.tremor_deg, bounds::TREMOR_DEG, " deg")?;
         check("tremor_hz", self.tremor_hz, bounds::TREMOR_HZ, " Hz")?;
@@ -133,14 +138,15 @@ impl Profile {
 
     /// A built-in profile by name.
     pub fn builtin(name: &str) -> Result<Profile, OperatorError> {
-        let (n, text) = BUILTIN
-            .iter()
-            .find(|(n, _)| *n == name)
-            .ok_or_else(|| OperatorError::Unknown {
-                what: "operator profile",
-                name: name.chars().take(64).collect(),
-                known: Self::BUILTIN_NAMES.join(", "),
-            })?;
+        let (n, text) =
+            BUILTIN
+                .iter()
+                .find(|(n, _)| *n == name)
+                .ok_or_else(|| OperatorError::Unknown {
+                    what: "operator profile",
+                    name: name.chars().take(64).collect(),
+                    known: Self::BUILTIN_NAMES.join(", "),
+                })?;
         Profile::from_toml(text, &format!("<built-in profile {n}>"))
     }
 
@@ -191,6 +197,16 @@ impl Profile {
             }
         })?;
         Ok(Profile { config })
+    }
+
+    /// The same profile for the other hand (or the same one).
+    pub fn with_side(&self, side: Side) -> Profile {
+        Profile {
+            config: ProfileConfig {
+                side,
+                ..self.config.clone()
+            },
+        }
     }
 
     pub fn config(&self) -> &ProfileConfig {

@@ -48,8 +48,14 @@ const LIBRARY: &str = include_str!("../../scripts/poses.toml");
 
 const BUILTIN: [(&str, &str); 6] = [
     ("default", include_str!("../../scripts/default.toml")),
-    ("calibration", include_str!("../../scripts/calibration.toml")),
-    ("fig10a_extended", include_str!("../../scripts/fig10a_extended.toml")),
+    (
+        "calibration",
+        include_str!("../../scripts/calibration.toml"),
+    ),
+    (
+        "fig10a_extended",
+        include_str!("../../scripts/fig10a_extended.toml"),
+    ),
     (
         "fig10b_partial_flexion",
         include_str!("../../scripts/fig10b_partial_flexion.toml"),
@@ -174,7 +180,13 @@ struct Source<'a> {
 }
 
 impl Source<'_> {
-    fn err(&self, at: usize, field: String, value: String, reason: impl Into<String>) -> OperatorError {
+    fn err(
+        &self,
+        at: usize,
+        field: String,
+        value: String,
+        reason: impl Into<String>,
+    ) -> OperatorError {
         OperatorError::Field {
             path: self.path.to_string(),
             line: line_column(self.text, at).0,
@@ -258,14 +270,20 @@ impl Poses<'_> {
             Ok(())
         };
         if let Some(t) = &raw.thumb {
-            for (i, v) in [&t.cmc_flex, &t.cmc_abd, &t.mcp, &t.ip].into_iter().enumerate() {
+            for (i, v) in [&t.cmc_flex, &t.cmc_abd, &t.mcp, &t.ip]
+                .into_iter()
+                .enumerate()
+            {
                 set(i, v)?;
             }
         }
         let fingers = [&raw.index, &raw.middle, &raw.ring, &raw.little];
         for (f, one) in fingers.into_iter().enumerate() {
             for spec in [&raw.fingers, one].into_iter().flatten() {
-                for (j, v) in [&spec.mcp, &spec.abd, &spec.pip, &spec.dip].into_iter().enumerate() {
+                for (j, v) in [&spec.mcp, &spec.abd, &spec.pip, &spec.dip]
+                    .into_iter()
+                    .enumerate()
+                {
                     set(4 + 4 * f + j, v)?;
                 }
             }
@@ -314,14 +332,15 @@ impl Script {
 
     /// A built-in script by name.
     pub fn builtin(name: &str) -> Result<Script, OperatorError> {
-        let (n, text) = BUILTIN
-            .iter()
-            .find(|(n, _)| *n == name)
-            .ok_or_else(|| OperatorError::Unknown {
-                what: "script",
-                name: clip(name),
-                known: Self::BUILTIN_NAMES.join(", "),
-            })?;
+        let (n, text) =
+            BUILTIN
+                .iter()
+                .find(|(n, _)| *n == name)
+                .ok_or_else(|| OperatorError::Unknown {
+                    what: "script",
+                    name: clip(name),
+                    known: Self::BUILTIN_NAMES.join(", "),
+                })?;
         Script::from_toml(text, &format!("<built-in script {n}>"))
     }
 
@@ -375,7 +394,12 @@ impl Script {
         }
         let repeat = raw.repeat.as_ref().map_or(1, |r| *r.get_ref());
         if raw.step.is_empty() {
-            return Err(src.err(0, "step".into(), "[]".into(), "a script needs at least one [[step]]"));
+            return Err(src.err(
+                0,
+                "step".into(),
+                "[]".into(),
+                "a script needs at least one [[step]]",
+            ));
         }
         let too_many = usize::try_from(repeat)
             .ok()
@@ -473,7 +497,8 @@ mod tests {
                     [[step]]\npose = \"half\"\nmove_s = 0.5\n";
         let s = Script::from_toml(text, "t.toml").unwrap();
         assert_eq!(s.steps().len(), 2);
-        let fist = Script::from_toml("name = \"f\"\n[[step]]\npose = \"fist\"\n", "f.toml").unwrap();
+        let fist =
+            Script::from_toml("name = \"f\"\n[[step]]\npose = \"fist\"\n", "f.toml").unwrap();
         let (h, f) = (s.steps()[0].pose(), fist.steps()[0].pose());
         assert_eq!(h.index.pip, 50f64.to_radians());
         assert_eq!(h.index.mcp_flex, f.index.mcp_flex);
@@ -500,12 +525,19 @@ mod tests {
             err("name = \"t\"\n[[step]]\npose = \"open\"\nhold_s = -1\n"),
             "s.toml:4: step[0].hold_s = -1: must be finite and in [0, 600] s"
         );
-        assert!(err("name = \"t\"\n[[step]]\npose = \"open\"\nspeed = 2\n").starts_with("s.toml:4:"));
+        assert!(
+            err("name = \"t\"\n[[step]]\npose = \"open\"\nspeed = 2\n").starts_with("s.toml:4:")
+        );
         assert!(err("name = \"t\"\nstep = []\n").contains("at least one"));
-        assert!(err("name = \"t\"\nrepeat = 0\n[[step]]\npose = \"open\"\n").starts_with("s.toml:2: repeat = 0"));
+        assert!(
+            err("name = \"t\"\nrepeat = 0\n[[step]]\npose = \"open\"\n")
+                .starts_with("s.toml:2: repeat = 0")
+        );
         assert!(err("name = \"t\"\n[poses.a]\nbase = \"b\"\n[poses.b]\nbase = \"a\"\n[[step]]\npose = \"a\"\n")
             .contains("cycle"));
-        assert!(err("name = \"t\"\n[poses.open]\n[[step]]\npose = \"open\"\n").contains("redefines"));
+        assert!(
+            err("name = \"t\"\n[poses.open]\n[[step]]\npose = \"open\"\n").contains("redefines")
+        );
         let e = Script::load("/nonexistent/s.toml").unwrap_err().to_string();
         assert!(e.starts_with("/nonexistent/s.toml:"), "{e}");
     }
