@@ -659,11 +659,11 @@ impl SyntheticSource {
             } else {
                 &mut self.ar
             };
-            for i in 0..LANDMARKS {
+            for (i, state) in ar.iter_mut().enumerate() {
                 let s = p.sigma_px[SIGMA_CLASS[i]] * gain[i];
-                for a in 0..3 {
+                for (a, e) in state.iter_mut().enumerate() {
                     let sa = if a == 2 { s * p.z_factor } else { s };
-                    ar[i][a] = rho * ar[i][a] + innov * sa * self.rng.pixel.normal_f64();
+                    *e = rho * *e + innov * sa * self.rng.pixel.normal_f64();
                 }
             }
             err = *ar;

@@ -615,19 +615,21 @@ fn occluded_landmarks_are_biased_toward_the_open_pose() {
     );
     for f in &fist {
         let e = errors(f).unwrap();
-        let mut target = crate::operator::JointAngles::default();
-        target.wrist = f.truth.joints.wrist;
+        let target = crate::operator::JointAngles {
+            wrist: f.truth.joints.wrist,
+            ..Default::default()
+        };
         let o = op.truth_of(f.truth.t_s, &target);
-        for i in 0..LANDMARKS {
+        for (i, ei) in e.iter().enumerate() {
             let want = if f.occluded[i] {
                 0.3 * (o.pixels[i][0] - f.truth.pixels[i][0])
             } else {
                 0.0
             };
             assert!(
-                (e[i][0] - want).abs() < 1e-9,
+                (ei[0] - want).abs() < 1e-9,
                 "landmark {i}: {} vs {want}",
-                e[i][0]
+                ei[0]
             );
         }
     }
