@@ -430,19 +430,27 @@ pub struct SyntheticSource {
     other: Operator,
     noise: NoiseConfig,
     end_s: f64,
+    state: State,
+    rng: Streams,
+    stats: SourceStats,
+}
+
+/// What the models carry from frame to frame.
+struct State {
     /// The next camera frame index.
     next: u64,
+    /// Camera frames still to skip in the current gap.
     gap_left: u32,
     /// Capture time of the last delivered frame, seconds.
     last_t: Option<f64>,
+    /// AR(1) pixel errors (u, v, z) of the first and the second hand.
     ar: [[f64; 3]; LANDMARKS],
     ar_other: [[f64; 3]; LANDMARKS],
+    /// What is left of the last re-acquisition jump, pixels.
     snap: [f64; 2],
     in_dropout: bool,
     was_dropped: bool,
     second_on: bool,
-    rng: Streams,
-    stats: SourceStats,
     done: bool,
 }
 
@@ -464,18 +472,20 @@ impl SyntheticSource {
             other,
             noise: noise.config,
             end_s,
-            next: 0,
-            gap_left: 0,
-            last_t: None,
-            ar: [[0.0; 3]; LANDMARKS],
-            ar_other: [[0.0; 3]; LANDMARKS],
-            snap: [0.0; 2],
-            in_dropout: false,
-            was_dropped: false,
-            second_on: false,
+            state: State {
+                next: 0,
+                gap_left: 0,
+                last_t: None,
+                ar: [[0.0; 3]; LANDMARKS],
+                ar_other: [[0.0; 3]; LANDMARKS],
+                snap: [0.0; 2],
+                in_dropout: false,
+                was_dropped: false,
+                second_on: false,
+                done: false,
+            },
             rng: Streams::new(seed),
             stats: SourceStats::default(),
-            done: false,
         }
     }
 
@@ -488,16 +498,16 @@ impl SyntheticSource {
         let n = self.noise;
         // Camera frames lost in gaps are never delivered.
         let k = loop {
-            let k = self.next;
-            self.next += 1;
-            if self.gap_left > 0 {
-                self.gap_left -= 1;
+            let k = self.state.next;
+            self.state.next += 1;
+            if self.state.gap_left > 0 {
+                self.state.gap_left -= 1;
                 continue;
             }
             if let Some(g) = n.gaps
                 && self.rng.gaps.chance_f64(g.p)
             {
-                self.gap_left = g.frames - 1;
+                self.state.gap_left = g.frames - 1;
                 continue;
             }
             break k;
@@ -507,11 +517,14 @@ impl SyntheticSource {
             .map_or(0.0, |j| self.rng.timing.range_f64(-j, j));
         let t_s = (k as f64 / n.fps + jitter / 1000.0).max(0.0);
         if t_s > self.end_s {
-            self.done = true;
+            self.state.done = true;
             return None;
         }
-        let dt = self.last_t.map_or(1.0 / n.fps, |l| (t_s - l).max(1e-6));
-        self.last_t = Some(t_s);
+        let dt = self
+            .state
+            .last_t
+            .map_or(1.0 / n.fps, |l| (t_s - l).max(1e-6));
+        self.state.last_t = Some(t_s);
         self.stats.received = self.stats.received.saturating_add(1);
         let latency = n
             .latency_ms
@@ -528,13 +541,13 @@ impl SyntheticSource {
 
         let dropped = match n.dropout {
             Some(d) => {
-                let p = if self.in_dropout {
+                let p = if self.state.in_dropout {
                     1.0 - 1.0 / d.mean_burst
                 } else {
                     d.p_enter
                 };
-                self.in_dropout = self.rng.dropout.chance_f64(p);
-                self.in_dropout
+                self.state.in_dropout = self.rng.dropout.chance_f64(p);
+                self.state.in_dropout
             }
             None => false,
         };
@@ -542,27 +555,27 @@ impl SyntheticSource {
         let mut hands = Vec::with_capacity(2);
         if !dropped {
             if let Some(r) = n.reacquire {
-                self.snap = self.snap.map(|s| s * r.decay_24fps.powf(24.0 * dt));
-                if self.was_dropped {
+                self.state.snap = self.state.snap.map(|s| s * r.decay_24fps.powf(24.0 * dt));
+                if self.state.was_dropped {
                     let len = self.rng.reacquire.range_f64(r.jump_px[0], r.jump_px[1]);
                     let a = self.rng.reacquire.range_f64(0.0, std::f64::consts::TAU);
                     // A fresh detection: the jump replaces whatever was left of the last one.
-                    self.snap = [len * a.cos(), len * a.sin()];
+                    self.state.snap = [len * a.cos(), len * a.sin()];
                 }
             }
             let main = self.hand(&truth, &occluded, dt, false);
             hands.push(main);
         }
-        self.was_dropped = dropped;
+        self.state.was_dropped = dropped;
 
         if let Some(s) = n.second_hand {
-            let p = if self.second_on {
+            let p = if self.state.second_on {
                 1.0 - 1.0 / s.mean_frames
             } else {
                 s.p_enter
             };
-            self.second_on = self.rng.second.chance_f64(p);
-            if self.second_on {
+            self.state.second_on = self.rng.second.chance_f64(p);
+            if self.state.second_on {
                 // The other hand, open, beside the first (on the camera's left of a right hand).
                 let shift = match self.operator.profile().side() {
                     Side::Right => -s.offset_m,
@@ -586,6 +599,7 @@ impl SyntheticSource {
         }
         let hands: Vec<Hand> = hands.into_iter().flatten().collect();
         let t_ms = t_s * 1000.0;
+        // At most two hands and a finite, non-negative time: always a valid frame.
         let frame = Frame::new(t_ms, k, hands).ok()?;
         Some(SyntheticFrame {
             frame,
@@ -655,9 +669,9 @@ impl SyntheticSource {
             let rho = p.rho_24fps.powf(24.0 * dt);
             let innov = (1.0 - rho * rho).sqrt();
             let ar = if second {
-                &mut self.ar_other
+                &mut self.state.ar_other
             } else {
-                &mut self.ar
+                &mut self.state.ar
             };
             for (i, state) in ar.iter_mut().enumerate() {
                 let s = p.sigma_px[SIGMA_CLASS[i]] * gain[i];
@@ -670,8 +684,8 @@ impl SyntheticSource {
         }
         if !second {
             for e in err.iter_mut() {
-                e[0] += self.snap[0];
-                e[1] += self.snap[1];
+                e[0] += self.state.snap[0];
+                e[1] += self.state.snap[1];
             }
             if let Some(o) = n.outlier
                 && self.rng.outlier.chance_f64(o.p)
@@ -718,13 +732,20 @@ impl SyntheticSource {
                 (truth.keypoints[i][2] + s / 1000.0 * self.rng.depth.normal_f64()).max(0.0)
             })
         });
-        Hand::new(label, 0.97, Some(presence), landmarks, world, depth).ok()
+        match Hand::new(label, 0.97, Some(presence), landmarks, world, depth) {
+            Ok(h) => Some(h),
+            Err(e) => {
+                // Every input is finite by construction; should one not be, it is counted.
+                self.stats.dropped.add(e.kind());
+                None
+            }
+        }
     }
 }
 
 impl LandmarkSource for SyntheticSource {
     fn poll(&mut self) -> Option<Frame> {
-        if self.done {
+        if self.state.done {
             return None;
         }
         let f = self.next_frame()?;
@@ -733,7 +754,7 @@ impl LandmarkSource for SyntheticSource {
     }
 
     fn ended(&self) -> bool {
-        self.done
+        self.state.done
     }
 
     fn stats(&self) -> &SourceStats {

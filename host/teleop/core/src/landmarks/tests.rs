@@ -439,6 +439,11 @@ fn clean_frames_are_the_ground_truth_on_the_frame_clock() {
         assert!(e.iter().flatten().all(|v| v.abs() < 1e-9), "{e:?}");
         let h = &f.frame.hands()[0];
         assert_eq!(h.handedness(), Handedness::Right);
+        let px = h.to_pixels(640.0, 480.0)[8];
+        assert!(
+            (px[0] - f.truth.pixels[8][0]).abs() < 1e-9
+                && (px[1] - f.truth.pixels[8][1]).abs() < 1e-9
+        );
         // World landmarks: metres about the palm centre, mirrored like the image.
         let w = h.world()[8];
         let k8 = f.truth.keypoints[8];
