@@ -576,10 +576,11 @@ impl SyntheticSource {
             };
             self.state.second_on = self.rng.second.chance_f64(p);
             if self.state.second_on {
-                // The other hand, open, beside the first (on the camera's left of a right hand).
+                // The other hand, open, beside the first: the operator faces the camera, so
+                // the left hand is at +x of the right one in the physical camera frame.
                 let shift = match self.operator.profile().side() {
-                    Side::Right => -s.offset_m,
-                    Side::Left => s.offset_m,
+                    Side::Right => s.offset_m,
+                    Side::Left => -s.offset_m,
                 };
                 let mut other = self.other.truth_of(t_s, &JointAngles::default());
                 for p in other.keypoints.iter_mut().chain(other.pads.iter_mut()) {

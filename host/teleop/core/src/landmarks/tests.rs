@@ -431,6 +431,10 @@ fn clean_frames_are_the_ground_truth_on_the_frame_clock() {
         10.0,
     ));
     assert_eq!(all.len(), 241);
+    // A right palm facing the camera, seen mirrored (a selfie view): the thumb on the image's
+    // left of the little finger, fingers up.
+    let first = all[0].frame.hands()[0].landmarks();
+    assert!(first[4][0] < first[20][0] && first[12][1] < first[0][1]);
     for (k, f) in all.iter().enumerate() {
         assert_eq!(f.frame.frame(), k as u64);
         assert!((f.frame.t_ms() - k as f64 * 1000.0 / 24.0).abs() < 1e-9);
@@ -752,6 +756,13 @@ fn a_second_hand_comes_and_goes_beside_the_first() {
         assert_ne!(a.handedness(), b.handedness());
         let dx = (a.landmarks()[0][0] - b.landmarks()[0][0]).abs() * 640.0;
         assert!(dx > 100.0, "{dx}");
+        // In the mirrored (selfie) image the operator's left hand is on the image's left.
+        let (l, r) = if a.handedness() == Handedness::Left {
+            (a, b)
+        } else {
+            (b, a)
+        };
+        assert!(l.landmarks()[0][0] < r.landmarks()[0][0]);
     }
 }
 
