@@ -441,6 +441,28 @@ mod tests {
         assert!(open.pads[1].z > 0.0 && open.pads[1].y < open.keypoints[8].y);
     }
 
+    proptest::proptest! {
+        /// The middle finger (ray 0 deg) without abduction is a planar chain in the y-z plane:
+        /// tip = MCP + sum of L_k (0, cos phi_k, sin phi_k) with phi_k the summed flexions.
+        #[test]
+        fn middle_finger_matches_the_planar_closed_form(
+            mcp in 0.0f64..1.36, pip in 0.0f64..1.83, dip in 0.0f64..1.71, scale in 0.85f64..1.15,
+        ) {
+            let g = HandGeometry::new(scale, Side::Right);
+            let mut j = JointAngles::default();
+            j.middle = FingerJoints { mcp_flex: mcp, mcp_abd: 0.0, pip, dip };
+            let p = g.points(&j);
+            let l = INDEX_PHALANGES_MM.map(|x| x * FINGER_SCALE[1] * scale / 1000.0);
+            let base = Vector3::from(MCP_MM[1]) * scale / 1000.0;
+            let (p1, p2, p3) = (mcp, mcp + pip, mcp + pip + dip);
+            let want = base
+                + Vector3::new(0.0, l[0] * p1.cos(), l[0] * p1.sin())
+                + Vector3::new(0.0, l[1] * p2.cos(), l[1] * p2.sin())
+                + Vector3::new(0.0, l[2] * p3.cos(), l[2] * p3.sin());
+            proptest::prop_assert!((p.keypoints[12] - want).norm() < 1e-12);
+        }
+    }
+
     #[test]
     fn pronation_turns_the_palm_about_the_forearm_axis() {
         let g = HandGeometry::new(1.0, Side::Right);

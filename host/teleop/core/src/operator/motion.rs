@@ -173,6 +173,32 @@ mod tests {
             prop_assert!((a - min_jerk_acceleration(x)).abs() < 1e-5);
         }
 
+        /// The binary search over segments agrees with a plain scan of every segment.
+        #[test]
+        fn segment_lookup_matches_a_linear_scan(
+            times in proptest::collection::vec((0.0f64..2.0, 0.0f64..2.0, -1.0f64..1.0), 1..12),
+            t in -1.0f64..30.0,
+        ) {
+            let steps: Vec<(JointAngles, f64, f64)> = times
+                .iter()
+                .map(|&(m, h, v)| {
+                    let mut a = JointAngles::default();
+                    a.ring.dip = v;
+                    (a, m, h)
+                })
+                .collect();
+            let tl = Timeline::new(&steps);
+            // Reference: the last segment that has started, found by looking at each in turn.
+            let mut want = tl.segments[0].from[15];
+            for s in &tl.segments {
+                if s.start <= t {
+                    let x = if s.move_s > 0.0 { (t - s.start) / s.move_s } else { 1.0 };
+                    want = s.from[15] + (s.to[15] - s.from[15]) * min_jerk(x);
+                }
+            }
+            prop_assert_eq!(tl.joint(15, t), want);
+        }
+
         /// Between keyframes every joint stays between its two poses.
         #[test]
         fn moves_stay_between_their_poses(t in -1.0f64..10.0) {

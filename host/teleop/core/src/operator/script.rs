@@ -538,6 +538,23 @@ mod tests {
         assert!(
             err("name = \"t\"\n[poses.open]\n[[step]]\npose = \"open\"\n").contains("redefines")
         );
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("mine.toml");
+        std::fs::write(
+            &path,
+            "name = \"mine\"\n[[step]]\npose = \"fist\"\nmove_s = 0\n",
+        )
+        .unwrap();
+        let e = Script::load(path.to_str().unwrap())
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            format!(
+                "{}:4: step[0].move_s = 0: must be finite and in [0.01, 60] s",
+                path.display()
+            )
+        );
         let e = Script::load("/nonexistent/s.toml").unwrap_err().to_string();
         assert!(e.starts_with("/nonexistent/s.toml:"), "{e}");
     }
