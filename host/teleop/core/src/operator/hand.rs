@@ -449,8 +449,10 @@ mod tests {
             mcp in 0.0f64..1.36, pip in 0.0f64..1.83, dip in 0.0f64..1.71, scale in 0.85f64..1.15,
         ) {
             let g = HandGeometry::new(scale, Side::Right);
-            let mut j = JointAngles::default();
-            j.middle = FingerJoints { mcp_flex: mcp, mcp_abd: 0.0, pip, dip };
+            let j = JointAngles {
+                middle: FingerJoints { mcp_flex: mcp, mcp_abd: 0.0, pip, dip },
+                ..Default::default()
+            };
             let p = g.points(&j);
             let l = INDEX_PHALANGES_MM.map(|x| x * FINGER_SCALE[1] * scale / 1000.0);
             let base = Vector3::from(MCP_MM[1]) * scale / 1000.0;
