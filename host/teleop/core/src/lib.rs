@@ -1,1 +1,3 @@
 //! The teleoperation core shared by every camera-to-robot pipeline.
+
+pub mod kin;

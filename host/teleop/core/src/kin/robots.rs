@@ -1,0 +1,154 @@
+//! The built-in robots (`docs/teleop/core.md` section 3.2). Each is one [`Entry`] of
+//! [`TABLE`] in millimetres and degrees, converted once to metres and radians; adding a robot
+//! is adding an entry.
+//!
+//! - `uhand-index`: the index finger of the Hiwonder uHand UNO as the MediaPipe-to-uHand
+//!   paper models it (Table 1 robot lengths PP 30, MP 30, DP 20 mm; ranges MCP 30, PIP 90,
+//!   DIP 100 deg; Table 2's standard DH table with link 1 alpha = 90 deg), with the coupling of
+//!   its single servo: (q2, q3, q4) = u (30, 90, 100) deg, q1 = 0.
+//! - `human-index`: the human index finger of Table 1 (PP 43, MP 26, DP 23 mm; MCP 78, PIP
+//!   105, DIP 98 deg) on the same DH structure, without coupling.
+
+use super::{Convention, Coupling, DhRow, Robot, RobotSpec};
+
+/// One DH row in millimetres and degrees.
+#[derive(Debug, Clone, Copy)]
+pub struct RowMmDeg {
+    pub a_mm: f64,
+    pub alpha_deg: f64,
+    pub d_mm: f64,
+    pub offset_deg: f64,
+}
+
+/// A robot of the built-in table, in millimetres and degrees.
+#[derive(Debug, Clone, Copy)]
+pub struct Entry {
+    pub name: &'static str,
+    pub convention: Convention,
+    pub rows: &'static [RowMmDeg],
+    pub limits_deg: &'static [[f64; 2]],
+    pub velocity_deg_s: &'static [f64],
+    /// `(base, span)` per joint in degrees: `q = base + u span`.
+    pub coupling_deg: Option<&'static [[f64; 2]]>,
+}
+
+const fn row(a_mm: f64, alpha_deg: f64) -> RowMmDeg {
+    RowMmDeg {
+        a_mm,
+        alpha_deg,
+        d_mm: 0.0,
+        offset_deg: 0.0,
+    }
+}
+
+/// *Assumption*: the paper gives no abduction range; +-20 deg is about an adult's active index
+/// MCP abduction and adduction. The uHand has no abduction actuator: its coupling keeps q1 = 0.
+const ABDUCTION_DEG: [f64; 2] = [-20.0, 20.0];
+
+/// *Assumption*: the uHand's servo slews 60 deg in 0.12 s (500 deg/s, unloaded); through the
+/// coupling a servo sweep of 180 deg moves each joint over its span, so joint j can move at
+/// 500 span_j / 180 deg/s. q1, not actuated, gets the MCP value.
+const UHAND_SERVO_DEG_S: f64 = 500.0;
+const UHAND_SPAN_DEG: [f64; 3] = [30.0, 90.0, 100.0];
+
+/// *Assumption*: the fastest gesture of the synthetic operator crosses a joint's whole range
+/// in 0.5 s by a minimum-jerk profile, whose peak speed is 1.875 range / T.
+const HUMAN_RANGE_DEG: [f64; 4] = [40.0, 78.0, 105.0, 98.0];
+const MIN_JERK_PEAK: f64 = 1.875;
+const HUMAN_FASTEST_S: f64 = 0.5;
+
+const fn uhand_speed(span: f64) -> f64 {
+    UHAND_SERVO_DEG_S * span / 180.0
+}
+
+const fn human_speed(range: f64) -> f64 {
+    MIN_JERK_PEAK * range / HUMAN_FASTEST_S
+}
+
+/// The built-in robots.
+pub const TABLE: &[Entry] = &[
+    Entry {
+        name: "uhand-index",
+        convention: Convention::Standard,
+        rows: &[
+            row(0.0, 90.0),
+            row(30.0, 0.0),
+            row(30.0, 0.0),
+            row(20.0, 0.0),
+        ],
+        limits_deg: &[ABDUCTION_DEG, [0.0, 30.0], [0.0, 90.0], [0.0, 100.0]],
+        velocity_deg_s: &[
+            uhand_speed(UHAND_SPAN_DEG[0]),
+            uhand_speed(UHAND_SPAN_DEG[0]),
+            uhand_speed(UHAND_SPAN_DEG[1]),
+            uhand_speed(UHAND_SPAN_DEG[2]),
+        ],
+        coupling_deg: Some(&[
+            [0.0, 0.0],
+            [0.0, UHAND_SPAN_DEG[0]],
+            [0.0, UHAND_SPAN_DEG[1]],
+            [0.0, UHAND_SPAN_DEG[2]],
+        ]),
+    },
+    Entry {
+        name: "human-index",
+        convention: Convention::Standard,
+        rows: &[
+            row(0.0, 90.0),
+            row(43.0, 0.0),
+            row(26.0, 0.0),
+            row(23.0, 0.0),
+        ],
+        limits_deg: &[ABDUCTION_DEG, [0.0, 78.0], [0.0, 105.0], [0.0, 98.0]],
+        velocity_deg_s: &[
+            human_speed(HUMAN_RANGE_DEG[0]),
+            human_speed(HUMAN_RANGE_DEG[1]),
+            human_speed(HUMAN_RANGE_DEG[2]),
+            human_speed(HUMAN_RANGE_DEG[3]),
+        ],
+        coupling_deg: None,
+    },
+];
+
+impl Entry {
+    /// The entry in metres and radians, not yet validated.
+    pub fn spec(&self) -> RobotSpec {
+        let rad = f64::to_radians;
+        RobotSpec {
+            name: self.name.into(),
+            convention: self.convention,
+            rows: self
+                .rows
+                .iter()
+                .map(|r| DhRow {
+                    a: r.a_mm / 1e3,
+                    alpha: rad(r.alpha_deg),
+                    d: r.d_mm / 1e3,
+                    offset: rad(r.offset_deg),
+                })
+                .collect(),
+            limits: self
+                .limits_deg
+                .iter()
+                .map(|&[lo, hi]| [rad(lo), rad(hi)])
+                .collect(),
+            velocity_limits: self.velocity_deg_s.iter().map(|&v| rad(v)).collect(),
+            coupling: self.coupling_deg.map(|c| Coupling {
+                base: c.iter().map(|&[b, _]| rad(b)).collect(),
+                span: c.iter().map(|&[_, s]| rad(s)).collect(),
+            }),
+        }
+    }
+}
+
+/// Every built-in robot, validated, in table order.
+pub fn builtin() -> Vec<Robot> {
+    TABLE
+        .iter()
+        .map(|e| {
+            // The table is checked by the test `every_builtin_entry_validates`; a bad entry is
+            // a programming error.
+            Robot::new(e.spec()).unwrap_or_else(|err| panic!("built-in robot {}: {err}", e.name))
+        })
+        .collect()
+}
