@@ -1,3 +1,4 @@
 //! The teleoperation core shared by every camera-to-robot pipeline.
 
+pub mod filter;
 pub mod kin;
