@@ -1,7 +1,8 @@
 //! Figures as SVG or PNG: the [`Figure`] trait, atomic saving ([`save`]), the embedded font
 //! and text style ([`text`]) that every figure of the project uses, and the picture behind
 //! `inhand estimate --plot FILE.svg|FILE.png`, a timeline of one inference (Fast Reactive
-//! Grasping section III-C, Table I's layers). May depend on `quant` (atomic writes) and `sim`
+//! Grasping section III-C, Table I's layers). [`series`] holds the generic figures of the
+//! teleoperation pipelines (time series in panels, histograms). May depend on `quant` (atomic writes) and `sim`
 //! (the estimator's report); library crates that draw (the scenarios' figures, the
 //! teleoperation pipelines) depend on it.
 //!
@@ -24,6 +25,8 @@
 //! comes out as "12 6.7"); the PNG is therefore drawn through [`Crisp`], a bitmap backend
 //! that places the glyphs itself. The file is rendered in memory and then written atomically:
 //! a failed plot never leaves a partial file.
+
+pub mod series;
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -64,6 +67,9 @@ pub enum PlotError {
     Format { path: PathBuf },
     #[error("{}: the report has no layers to plot", path.display())]
     NoLayers { path: PathBuf },
+    /// A figure's data was refused when the figure was made.
+    #[error("{what}: {detail}")]
+    BadFigure { what: &'static str, detail: String },
     #[error("the embedded DejaVu Sans font does not parse")]
     Font,
     #[error("drawing {what}: {detail}")]
