@@ -99,6 +99,8 @@ pub enum KinError {
         "robot {robot}: a coupled robot has one degree of freedom and cannot follow a rotation"
     )]
     CoupledRotation { robot: String },
+    #[error("robot {robot}: the coupled IK searches all of u in [0, 1] and takes no start joints")]
+    CoupledStart { robot: String },
     #[error("target {field} = {value} is not finite")]
     TargetNotFinite { field: String, value: f64 },
     #[error("target rotation is not a rotation matrix: {detail}")]

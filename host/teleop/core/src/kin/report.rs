@@ -130,13 +130,13 @@ pub struct IkRequest<'a> {
     pub rotation: Option<[f64; 9]>,
     /// Start joints (one per DH row); the middle of the ranges when `None`.
     pub from: Option<&'a [f64]>,
-    /// Solve for the coupled input u instead (position only, no start).
+    /// Solve for the coupled input u instead (position only; a start is refused).
     pub coupled: bool,
 }
 
 /// IK of `robot`: damped least squares with [`DlsConfig::default`] (limits bind), or with
-/// `coupled` the 1-D search of [`ik::coupled`] (refused with a rotation or on a robot without
-/// coupling).
+/// `coupled` the 1-D search of [`ik::coupled`] (refused with a rotation, with start joints or
+/// on a robot without coupling).
 pub fn ik_report(robot: &Robot, request: &IkRequest<'_>) -> Result<IkReport> {
     ik_report_with(robot, request, &DlsConfig::default().validate()?)
 }
@@ -147,6 +147,11 @@ pub fn ik_report_with(robot: &Robot, request: &IkRequest<'_>, dls: &Dls) -> Resu
     if request.coupled {
         if target.rotation.is_some() {
             return Err(KinError::CoupledRotation {
+                robot: robot.name().into(),
+            });
+        }
+        if request.from.is_some() {
+            return Err(KinError::CoupledStart {
                 robot: robot.name().into(),
             });
         }

@@ -547,6 +547,18 @@ fn ik_report_json_and_refusals() {
     )
     .unwrap_err();
     assert!(matches!(err, KinError::CoupledRotation { .. }));
+
+    let err = ik_report(
+        &r,
+        &IkRequest {
+            position: [0.05, 0.0, 0.0],
+            rotation: None,
+            from: Some(&[0.0; 4]),
+            coupled: true,
+        },
+    )
+    .unwrap_err();
+    assert!(matches!(err, KinError::CoupledStart { .. }));
 }
 
 #[test]
@@ -701,6 +713,37 @@ proptest! {
             for (v, [lo, hi]) in s.joints.iter().zip(robot.limits()) {
                 prop_assert!((*lo..=*hi).contains(v));
             }
+        }
+    }
+
+    /// Full-pose DLS from the middle of the ranges reaches poses made by FK inside the limits.
+    #[test]
+    fn dls_converges_on_reachable_poses(f in fractions(4)) {
+        let dls = DlsConfig::default().validate().unwrap();
+        for robot in [uhand(), human()] {
+            let q = inside(&robot, &f);
+            let pose = robot.fk(&q).unwrap();
+            let t = Target { position: pose.position, rotation: Some(pose.rotation) };
+            let s = ik::dls(&robot, &t, None, &dls).unwrap();
+            prop_assert!(s.converged, "{} {q:?}: {s:?}", robot.name());
+        }
+    }
+
+    /// Any target, any start (even outside the limits): every answer is inside the limits.
+    #[test]
+    fn dls_stays_in_limits(
+        p in prop::collection::vec(-0.12f64..0.12, 3),
+        start in prop::collection::vec(-4.0f64..4.0, 4),
+    ) {
+        let dls = DlsConfig { max_iterations: 40, ..DlsConfig::default() }.validate().unwrap();
+        for robot in [uhand(), human()] {
+            let t = Target { position: Vector3::new(p[0], p[1], p[2]), rotation: None };
+            let s = ik::dls(&robot, &t, Some(&start), &dls).unwrap();
+            for (v, [lo, hi]) in s.joints.iter().zip(robot.limits()) {
+                prop_assert!((*lo..=*hi).contains(v), "{v} outside [{lo}, {hi}]");
+            }
+            let fk = robot.fk(&s.joints).unwrap().position;
+            prop_assert!(((fk - t.position).norm() - s.position_error_m).abs() < 1e-15);
         }
     }
 
