@@ -50,6 +50,9 @@ enum Command {
     Flash(commands::flash::Args),
     /// Run the paper's experiments on the modelled hand: catch, handover, pencil.
     Scenario(commands::scenario::Args),
+    /// The teleoperation robots: list them, forward and inverse kinematics (metres, radians).
+    #[command(subcommand)]
+    Robot(commands::robot::Command),
 }
 
 fn main() -> ExitCode {
@@ -66,6 +69,7 @@ fn main() -> ExitCode {
         Command::Package(c) => commands::package::run(c),
         Command::Flash(a) => commands::flash::run(a),
         Command::Scenario(a) => commands::scenario::run(a),
+        Command::Robot(c) => commands::robot::run(c),
         Command::Weights(c) => commands::weights::run(c),
     };
     match result {

@@ -7,6 +7,7 @@ pub mod flash;
 pub mod infer;
 pub mod package;
 pub mod quantize;
+pub mod robot;
 pub mod scenario;
 pub mod simulate;
 pub mod train;

@@ -21,7 +21,12 @@ pub enum Command {
         robot: String,
         /// Joint angles in radians, one per DH row; with `--coupled`, the single actuated value
         /// u in [0, 1].
-        #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
+        #[arg(
+            long,
+            value_delimiter = ',',
+            allow_hyphen_values = true,
+            required = true
+        )]
         joints: Vec<f64>,
         /// Drive the robot through its coupling (one actuator for all joints).
         #[arg(long)]
@@ -35,7 +40,12 @@ pub enum Command {
         #[arg(long)]
         robot: String,
         /// Target position X,Y,Z in metres.
-        #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
+        #[arg(
+            long,
+            value_delimiter = ',',
+            allow_hyphen_values = true,
+            required = true
+        )]
         position: Vec<f64>,
         /// Target rotation R11,...,R33 (row-major).
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
@@ -81,7 +91,11 @@ pub fn run(c: Command) -> Result<()> {
                     r.name,
                     r.joints,
                     r.convention,
-                    if r.coupling.is_some() { ", coupled (--coupled)" } else { "" }
+                    if r.coupling.is_some() {
+                        ", coupled (--coupled)"
+                    } else {
+                        ""
+                    }
                 );
                 for (i, (row, lim)) in r.dh.iter().zip(&r.limits).enumerate() {
                     outln!(
@@ -146,7 +160,11 @@ pub fn run(c: Command) -> Result<()> {
                 "{name}: joints [{}] rad, position error {:.3e} m, {} after {} iterations",
                 fmt_list(&ik.joints),
                 ik.position_error_m,
-                if ik.converged { "converged" } else { "NOT converged (clamped to the limits)" },
+                if ik.converged {
+                    "converged"
+                } else {
+                    "NOT converged (clamped to the limits)"
+                },
                 ik.iterations
             );
             Ok(())
