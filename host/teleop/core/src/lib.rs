@@ -1,1 +1,4 @@
 //! The teleoperation core shared by every camera-to-robot pipeline.
+
+pub mod clock;
+pub mod transport;
