@@ -3,10 +3,10 @@
 //!
 //! Everything in the core that waits, times out or stamps a message takes a `&dyn Clock`, so a
 //! test runs the same code on simulated time: the Arduino Uno's 2 s reset wait after opening
-//! the port (MediaPipe-to-uHand paper, Sec. 3, serial link at 115200 baud), watchdog timeouts,
-//! reconnect backoff and the fault injector's delays take no wall time there. Time is an
-//! integer count of nanoseconds since the clock's start ([`Time`]), so a recorded run replays
-//! bit for bit. See `docs/teleop/core.md`, section 5.
+//! the port (MediaPipe-to-uHand paper, Sec. 3.1 and 3.2: an Arduino Uno behind a 115200-baud
+//! serial link), watchdog timeouts, reconnect backoff and the fault injector's delays take no
+//! wall time there. Time is an integer count of nanoseconds since the clock's start
+//! ([`Time`]), so a recorded run replays bit for bit. See `docs/teleop/core.md`, section 5.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;

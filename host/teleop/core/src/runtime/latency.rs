@@ -1,7 +1,7 @@
 //! Latency accounting per pipeline stage: each stage's compute time (on the timing clock the
 //! runner is given) and the latency the stage itself attaches to its output (a modelled delay,
 //! such as a frame's transmission time on a serial line), summarised as median and p99. The
-//! MediaPipe-to-uHand paper (Sec. 5) reports the whole chain's reaction as under 0.3 s; the
+//! MediaPipe-to-uHand paper (Sec. 6) reports an overall delay of the chain under 0.3 s; the
 //! breakdown is what shows where that time goes. See `docs/teleop/core.md`, section 6.4.
 
 use std::time::Duration;

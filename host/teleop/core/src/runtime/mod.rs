@@ -13,8 +13,8 @@
 //! Modes: *live* (nothing kept but latencies), *record* (every boundary's message written to
 //! an MCAP file, [`record`]), *replay* (sources give back their recorded messages, every other
 //! stage runs and its output must equal the recording byte for byte, else an error names the
-//! topic and tick). The MediaPipe-to-uHand paper (Sec. 5) evaluates its pipeline on recorded
-//! runs of four subjects; replay is what lets a run here be examined again exactly.
+//! topic and tick). The MediaPipe-to-uHand paper (Sec. 5) compares human and robot angle
+//! traces of four subjects; replay is what lets such a run be examined again exactly.
 
 pub mod latency;
 pub mod record;

@@ -17,7 +17,7 @@
 //! The receiver ([`SeqFilter`], [`EnvelopeReceiver`]) keeps the newest message only: a
 //! sequence number that is not newer than the newest accepted one is dropped, as a duplicate
 //! when that number was already seen and as stale (late, reordered) otherwise. A landmark
-//! stream that is late is useless to a servo (MediaPipe-to-uHand paper, Sec. 3: the webcam
+//! stream that is late is useless to a servo (MediaPipe-to-uHand paper, Sec. 3.2: the webcam
 //! runs at about 24 frames per second and each frame supersedes the last).
 
 use serde::{Deserialize, Serialize};

@@ -1,9 +1,10 @@
 //! A seeded fault injector for datagram links: loss, duplication, reordering, delay and
 //! corruption, each with its own rate, deterministic by seed on the simulated clock. It sits
 //! between a sender and its socket ([`FaultyLink`]) or between any two stages that pass
-//! datagrams. The faults are those a webcam-to-robot link sees in practice
-//! (MediaPipe-to-uHand paper, Sec. 3 and its discussion of dropped frames); their behaviour in
-//! the receivers is specified in `docs/teleop/core.md`, section 5.5.
+//! datagrams. The faults are those a webcam-to-robot link sees in practice (the
+//! MediaPipe-to-uHand paper, Sec. 3.2, paces its transmission to prevent data overflow and,
+//! Sec. 6, names noisy detection as an error source); their behaviour in the receivers is
+//! specified in `docs/teleop/core.md`, section 5.5.
 //!
 //! Per datagram the injector draws the same seven numbers whatever the rates are, so changing
 //! one rate leaves every other fault decision of the same seed in place.

@@ -1,7 +1,7 @@
 //! The serial link from the host to a robot's microcontroller (MediaPipe-to-uHand paper,
-//! Sec. 3: the PC sends the servo commands to an Arduino Uno over USB serial at 115200 baud),
-//! over `serialport` without libudev: a real port by path in use, a pseudo-terminal pair in
-//! the tests.
+//! Sec. 3.1 and 3.2: the PC sends the servo commands to an Arduino Uno over USB serial at
+//! 115200 baud), over `serialport` without libudev: a real port by path in use, a
+//! pseudo-terminal pair in the tests.
 //!
 //! The link is a state machine ticked by the pipeline on its clock, so nothing here blocks
 //! for the Uno's reset: after opening, it waits `boot_wait` (2 s for the Uno, whose

@@ -1,6 +1,6 @@
 //! UDP datagrams on the loopback interface: the path by which a MediaPipe process on the same
-//! machine hands its landmarks to a pipeline (MediaPipe-to-uHand paper, Sec. 3: MediaPipe and
-//! the control program run on one PC). Only loopback addresses are accepted, receiving never
+//! machine hands its landmarks to a pipeline (MediaPipe-to-uHand paper, Sec. 3.1: capture,
+//! MediaPipe and control run on one PC). Only loopback addresses are accepted, receiving never
 //! blocks, and datagrams over the configured size are counted and dropped. Nothing a peer
 //! sends can make this code panic. See `docs/teleop/core.md`, section 5.4.
 

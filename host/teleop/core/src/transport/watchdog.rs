@@ -2,7 +2,7 @@
 //! is first in *hold* (the pipeline keeps its last command) and later *timed out* (the
 //! pipeline goes to its safe state and re-initialises its filters on return). This is the
 //! host side of the hold-then-neutral behaviour for a lost hand or link that
-//! `docs/teleop/core.md`, section 5.3 describes; the MediaPipe-to-uHand paper (Sec. 3) streams
+//! `docs/teleop/core.md`, section 5.3 describes; the MediaPipe-to-uHand paper (Sec. 3.2) streams
 //! at about 24 frames per second, so a gap of a few frame periods already means a fault.
 
 use std::time::Duration;
