@@ -12,6 +12,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
+use thiserror::Error;
 
 /// A point in time: nanoseconds since the clock's start.
 #[derive(
@@ -58,6 +59,12 @@ pub fn nanos_of(d: Duration) -> u64 {
     u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)
 }
 
+#[derive(Debug, Error, Clone, Copy, PartialEq, Eq)]
+pub enum ClockError {
+    #[error("simulated time cannot move back from {now:?} to {to:?}")]
+    Backwards { now: Time, to: Time },
+}
+
 /// A source of time that can also wait.
 pub trait Clock {
     /// The current time.
@@ -91,15 +98,17 @@ impl SimClock {
             });
     }
 
-    /// Moves time to `t`; a `t` earlier than now is refused (time never runs backwards), and
-    /// the refused value is returned.
-    pub fn set(&self, t: Time) -> Result<(), Time> {
+    /// Moves time to `t`; a `t` earlier than now is refused (time never runs backwards).
+    pub fn set(&self, t: Time) -> Result<(), ClockError> {
         self.nanos
             .fetch_update(Ordering::AcqRel, Ordering::Acquire, |n| {
                 (t.0 >= n).then_some(t.0)
             })
             .map(|_| ())
-            .map_err(|_| t)
+            .map_err(|now| ClockError::Backwards {
+                now: Time(now),
+                to: t,
+            })
     }
 }
 
@@ -156,7 +165,13 @@ mod tests {
         assert_eq!(c.now().as_nanos(), 2_005_000_000);
         c.advance(Duration::from_nanos(1));
         assert_eq!(c.now().as_nanos(), 2_005_000_001);
-        assert_eq!(c.set(Time::from_millis(1)), Err(Time::from_millis(1)));
+        assert_eq!(
+            c.set(Time::from_millis(1)),
+            Err(ClockError::Backwards {
+                now: Time::from_nanos(2_005_000_001),
+                to: Time::from_millis(1)
+            })
+        );
         assert_eq!(c.set(Time::from_millis(3_000)), Ok(()));
         assert_eq!(c.now(), Time::from_millis(3_000));
         c.advance(Duration::MAX);
