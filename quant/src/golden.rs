@@ -21,6 +21,9 @@ use crate::network::{IMAGE_CHANNELS, LANES, Layer, LayerKind, Network, Shape, TA
 use crate::record::{RecordStream, WeightRecord};
 use crate::tensor::{Tensor3, max_pool, upsample};
 
+/// Where two feature maps first differ: `(channel, y, x, left value, right value)`.
+pub type Difference = (usize, usize, usize, i32, i32);
+
 /// One layer's output: u8 activations, or the i8 logit of the last layer.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Fmap {
@@ -52,12 +55,9 @@ impl Fmap {
         }
     }
 
-    /// The first position where `self` and `other` differ: `(c, y, x, self, other)`; maps of
-    /// different shapes are an error naming both.
-    pub fn first_difference(
-        &self,
-        other: &Fmap,
-    ) -> Result<Option<(usize, usize, usize, i32, i32)>> {
+    /// The first position where `self` and `other` differ; maps of different shapes are an
+    /// error naming both.
+    pub fn first_difference(&self, other: &Fmap) -> Result<Option<Difference>> {
         let s = self.shape();
         if s != other.shape() {
             return Err(QuantError::Shape {
@@ -413,7 +413,12 @@ pub fn infer(stream: &RecordStream, image: &Tensor3<u8>) -> Result<GoldenOutputs
 /// keeps its features; only the planes change size.
 pub fn infer_any(stream: &RecordStream, image: &Tensor3<u8>) -> Result<GoldenOutputs> {
     let s = image.shape();
-    if s.c != IMAGE_CHANNELS || s.h == 0 || s.w == 0 || s.h % 4 != 0 || s.w % 4 != 0 {
+    if s.c != IMAGE_CHANNELS
+        || s.h == 0
+        || s.w == 0
+        || !s.h.is_multiple_of(4)
+        || !s.w.is_multiple_of(4)
+    {
         return Err(QuantError::Shape {
             what: "golden model input",
             detail: format!(

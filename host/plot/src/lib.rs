@@ -22,7 +22,7 @@
 //! The text is drawn with DejaVu Sans embedded in the binary (`host/plot/assets`, licence in
 //! `DejaVuSans-LICENSE.txt`), so PNG output needs no system fonts. plotters 0.3.7 lays text
 //! out with that font but its ab_glyph rasteriser drops each glyph's side bearing (so "126.7"
-//! comes out as "12 6.7"); the PNG is therefore drawn through [`Crisp`], a bitmap backend
+//! comes out as "12 6.7"); the PNG is therefore drawn through `Crisp`, a bitmap backend
 //! that places the glyphs itself. The file is rendered in memory and then written atomically:
 //! a failed plot never leaves a partial file.
 
