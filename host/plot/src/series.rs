@@ -5,9 +5,11 @@
 //!   with several named lines (the human's against the robot's angle over time, like the
 //!   MediaPipe-to-uHand paper's Fig. 11);
 //! - [`HistogramFigure`]: counts in equal bins with named vertical markers (a latency
-//!   histogram with its median and 99th percentile).
+//!   histogram with its median and 99th percentile);
+//! - [`Scatter`]: named point clouds and curves on one x-y plane, optionally with equal scales
+//!   on both axes (the human and robot fingertip workspaces of the paper's Fig. 12).
 //!
-//! Both are validated when made: at least one panel, series and point, every coordinate
+//! All are validated when made: at least one panel, series and point, every coordinate
 //! finite, at least one bin.
 
 use plotters::coord::Shift;
@@ -331,6 +333,163 @@ impl Figure for HistogramFigure {
     }
 }
 
+/// How a [`Scatter`] series is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mark {
+    /// A small filled dot per point.
+    Dots,
+    /// A line through the points in order.
+    Line,
+}
+
+/// One named series of a [`Scatter`], in its own colour.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScatterSeries {
+    pub name: String,
+    pub points: Vec<(f64, f64)>,
+    pub mark: Mark,
+    pub colour: RGBColor,
+}
+
+/// Series on one x-y plane, drawn in order (later ones on top); validated by [`Scatter::new`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scatter {
+    title: String,
+    x_desc: String,
+    y_desc: String,
+    series: Vec<ScatterSeries>,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+}
+
+/// Width and height of a [`Scatter`], pixels.
+pub const SCATTER_PX: (u32, u32) = (1000, 900);
+/// The plotting area of a [`Scatter`] inside its margins and label areas, pixels.
+const SCATTER_PLOT_PX: (f64, f64) = (1000.0 - 2.0 * 16.0 - 72.0, 900.0 - 2.0 * 16.0 - 48.0 - 44.0);
+
+impl Scatter {
+    /// Refuses no series, a series without points and any non-finite coordinate (naming the
+    /// series). With `equal_aspect`, the ranges are widened so that one unit is about as long on
+    /// both axes (the plotting area is estimated from the fixed margins and label areas).
+    pub fn new(
+        title: &str,
+        x_desc: &str,
+        y_desc: &str,
+        series: Vec<ScatterSeries>,
+        equal_aspect: bool,
+    ) -> Result<Self> {
+        if series.is_empty() {
+            return Err(bad("scatter", "no series".into()));
+        }
+        for s in &series {
+            if s.points.is_empty() {
+                return Err(bad("scatter", format!("series {:?} has no points", s.name)));
+            }
+            if let Some(i) = s
+                .points
+                .iter()
+                .position(|(x, y)| !(x.is_finite() && y.is_finite()))
+            {
+                return Err(bad(
+                    "scatter",
+                    format!(
+                        "series {:?}: point {i} = {:?} is not finite",
+                        s.name, s.points[i]
+                    ),
+                ));
+            }
+        }
+        let all = || series.iter().flat_map(|s| s.points.iter());
+        let (x0, x1) = bounds(all().map(|p| p.0));
+        let (y0, y1) = bounds(all().map(|p| p.1));
+        let (mut x_range, mut y_range) = (padded(x0, x1, 0.05), padded(y0, y1, 0.05));
+        if equal_aspect {
+            // Units per pixel: the larger of the two, applied to both axes about their centres.
+            let (w, h) = SCATTER_PLOT_PX;
+            let per_px = ((x_range.1 - x_range.0) / w).max((y_range.1 - y_range.0) / h);
+            let widen = |(lo, hi): (f64, f64), px: f64| {
+                let (c, half) = (0.5 * (lo + hi), 0.5 * per_px * px);
+                (c - half, c + half)
+            };
+            x_range = widen(x_range, w);
+            y_range = widen(y_range, h);
+        }
+        Ok(Self {
+            title: title.into(),
+            x_desc: x_desc.into(),
+            y_desc: y_desc.into(),
+            series,
+            x_range,
+            y_range,
+        })
+    }
+
+    /// The drawn ranges `(x, y)`.
+    pub fn ranges(&self) -> ((f64, f64), (f64, f64)) {
+        (self.x_range, self.y_range)
+    }
+}
+
+impl Figure for Scatter {
+    fn size(&self) -> (u32, u32) {
+        SCATTER_PX
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<()> {
+        root.fill(&WHITE).map_err(fail)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(&self.title, text(20))
+            .margin(16)
+            .x_label_area_size(44)
+            .y_label_area_size(72)
+            .build_cartesian_2d(
+                self.x_range.0..self.x_range.1,
+                self.y_range.0..self.y_range.1,
+            )
+            .map_err(fail)?;
+        chart
+            .configure_mesh()
+            .light_line_style(WHITE)
+            .bold_line_style(GRID)
+            .x_desc(self.x_desc.as_str())
+            .y_desc(self.y_desc.as_str())
+            .label_style(text(14))
+            .axis_desc_style(text(14))
+            .draw()
+            .map_err(fail)?;
+        for s in &self.series {
+            let c = s.colour;
+            match s.mark {
+                Mark::Dots => chart
+                    .draw_series(s.points.iter().map(|&p| Circle::new(p, 2, c.filled())))
+                    .map_err(fail)?
+                    .label(s.name.as_str())
+                    .legend(move |(x, y)| Circle::new((x + 9, y), 4, c.filled())),
+                Mark::Line => chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        s.points.clone(),
+                        c.stroke_width(3),
+                    )))
+                    .map_err(fail)?
+                    .label(s.name.as_str())
+                    .legend(move |(x, y)| {
+                        PathElement::new([(x, y), (x + 18, y)], c.stroke_width(3))
+                    }),
+            };
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(GRID)
+            .label_font(text(14))
+            .draw()
+            .map_err(fail)?;
+        root.present().map_err(fail)?;
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -488,5 +647,70 @@ mod tests {
         let one = TimeSeries::new("t", "x", vec![panel(vec![(2.0, 5.0)])]).unwrap();
         let dir = tempfile::tempdir().unwrap();
         save(&one, &dir.path().join("one.svg")).unwrap();
+    }
+
+    fn scatter(equal: bool) -> Scatter {
+        let ring: Vec<(f64, f64)> = (0..200)
+            .map(|k| {
+                let a = k as f64 / 200.0 * std::f64::consts::TAU;
+                (80.0 * a.cos(), 20.0 * a.sin())
+            })
+            .collect();
+        Scatter::new(
+            "Workspaces",
+            "x (mm)",
+            "z (mm)",
+            vec![
+                ScatterSeries {
+                    name: "human".into(),
+                    points: ring.iter().map(|&(x, y)| (1.1 * x, 1.1 * y)).collect(),
+                    mark: Mark::Dots,
+                    colour: colour(1),
+                },
+                ScatterSeries {
+                    name: "robot".into(),
+                    points: ring.clone(),
+                    mark: Mark::Line,
+                    colour: colour(0),
+                },
+            ],
+            equal,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn scatter_svg_and_png_with_equal_aspect() {
+        let fig = scatter(true);
+        let ((x0, x1), (y0, y1)) = fig.ranges();
+        let (w, h) = SCATTER_PLOT_PX;
+        assert!(((x1 - x0) / w - (y1 - y0) / h).abs() < 1e-12);
+        assert!(x0 <= -88.0 && x1 >= 88.0 && y0 <= -22.0 && y1 >= 22.0);
+        let ((_, _), (sy0, sy1)) = scatter(false).ranges();
+        assert!(sy1 - sy0 < y1 - y0, "equal aspect widens the short axis");
+
+        let dir = tempfile::tempdir().unwrap();
+        let svg_path = dir.path().join("ws.svg");
+        save(&fig, &svg_path).unwrap();
+        let svg = std::fs::read_to_string(&svg_path).unwrap();
+        for word in ["Workspaces", "x (mm)", "z (mm)", "human", "robot"] {
+            assert!(svg.contains(word), "missing {word:?}");
+        }
+        assert!(svg.matches("<circle").count() >= 200, "one dot per point");
+        let png_path = dir.path().join("ws.png");
+        save(&fig, &png_path).unwrap();
+        let img = image::open(&png_path).unwrap().to_rgb8();
+        assert_eq!(img.dimensions(), SCATTER_PX);
+        for c in [colour(0), colour(1)] {
+            let n = img.pixels().filter(|p| p.0 == [c.0, c.1, c.2]).count();
+            assert!(n > 500, "{c:?}: {n} pixels");
+        }
+        assert!(Scatter::new("s", "x", "y", vec![], false).is_err());
+        let mut nan = scatter(false).series;
+        nan[1].points[3].1 = f64::NAN;
+        let err = Scatter::new("s", "x", "y", nan, true)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("\"robot\": point 3"), "{err}");
     }
 }
