@@ -1,0 +1,240 @@
+//! `inhand robot list|fk|ik` at the command line (`docs/teleop/core.md` section 3.5): the JSON
+//! shapes, the uHand index finger's pose at zero, refused joint counts, the coupling, an IK
+//! round trip and an unreachable target.
+
+mod common;
+
+use common::{fails, ok};
+use serde_json::Value;
+
+fn json(args: &[&str]) -> Value {
+    serde_json::from_str(&ok(args)).expect("JSON output")
+}
+
+fn numbers(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .expect("an array")
+        .iter()
+        .map(|x| x.as_f64().expect("a number"))
+        .collect()
+}
+
+fn norm(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+#[test]
+fn list_shows_both_index_fingers_with_their_limits() {
+    let v = json(&["robot", "list", "--json"]);
+    let robots = v["robots"].as_array().expect("robots");
+    for name in ["uhand-index", "human-index"] {
+        let r = robots
+            .iter()
+            .find(|r| r["name"] == name)
+            .unwrap_or_else(|| panic!("{name} missing"));
+        assert_eq!(r["joints"], 4, "{name}");
+        let limits = r["limits"].as_array().unwrap();
+        assert_eq!(limits.len(), 4);
+        for l in limits {
+            let [lo, hi] = numbers(l)[..] else {
+                panic!("{l}")
+            };
+            assert!(lo < hi && lo.abs() < 2.0 && hi.abs() < 2.0, "radians: {l}");
+        }
+        assert_eq!(r["dh"].as_array().unwrap().len(), 4);
+        assert_eq!(r["velocity_limits"].as_array().unwrap().len(), 4);
+    }
+    let uhand = robots.iter().find(|r| r["name"] == "uhand-index").unwrap();
+    assert!(uhand["coupling"].is_object());
+    let human = robots.iter().find(|r| r["name"] == "human-index").unwrap();
+    assert!(human["coupling"].is_null());
+}
+
+#[test]
+fn fk_at_zero_is_the_straight_finger() {
+    let v = json(&[
+        "robot",
+        "fk",
+        "--robot",
+        "uhand-index",
+        "--joints",
+        "0,0,0,0",
+        "--json",
+    ]);
+    assert_eq!(v["robot"], "uhand-index");
+    assert_eq!(v["convention"], "standard");
+    assert_eq!(v["dh"].as_array().unwrap().len(), 4);
+    let p = numbers(&v["position"]);
+    assert!(norm(&p, &[0.08, 0.0, 0.0]) < 1e-12, "{p:?}");
+    // The rotation: row-major 3x3, orthonormal, x along the finger; row 1's alpha of 90 deg
+    // turns z into -y.
+    let r: Vec<Vec<f64>> = v["rotation"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(numbers)
+        .collect();
+    assert_eq!(r.len(), 3);
+    let expected = [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]];
+    for (row, e) in r.iter().zip(expected) {
+        assert!(norm(row, &e) < 1e-12, "{r:?}");
+    }
+}
+
+#[test]
+fn fk_refuses_a_wrong_joint_count_naming_expected_and_got() {
+    let err = fails(&[
+        "robot",
+        "fk",
+        "--robot",
+        "uhand-index",
+        "--joints",
+        "0,0,0",
+        "--json",
+    ]);
+    assert!(err.contains("uhand-index"), "{err}");
+    assert!(err.contains('4') && err.contains('3'), "{err}");
+    let err = fails(&["robot", "fk", "--robot", "no-such", "--joints", "0"]);
+    assert!(
+        err.contains("no-such") && err.contains("uhand-index"),
+        "{err}"
+    );
+}
+
+#[test]
+fn fk_coupled_follows_the_single_servo() {
+    let open = json(&[
+        "robot",
+        "fk",
+        "--robot",
+        "uhand-index",
+        "--joints",
+        "0",
+        "--coupled",
+        "--json",
+    ]);
+    assert!(norm(&numbers(&open["position"]), &[0.08, 0.0, 0.0]) < 1e-12);
+    let v = json(&[
+        "robot",
+        "fk",
+        "--robot",
+        "uhand-index",
+        "--joints",
+        "0.5",
+        "--coupled",
+        "--json",
+    ]);
+    assert_eq!(v["u"], 0.5);
+    let q = numbers(&v["joints"]);
+    let expected: Vec<f64> = [0.0f64, 15.0, 45.0, 50.0]
+        .iter()
+        .map(|d| d.to_radians())
+        .collect();
+    assert!(norm(&q, &expected) < 1e-12, "{q:?}");
+    // The same pose through the four-joint chain.
+    let joints = q
+        .iter()
+        .map(|x| format!("{x}"))
+        .collect::<Vec<_>>()
+        .join(",");
+    let direct = json(&[
+        "robot",
+        "fk",
+        "--robot",
+        "uhand-index",
+        "--joints",
+        &joints,
+        "--json",
+    ]);
+    assert!(norm(&numbers(&direct["position"]), &numbers(&v["position"])) < 1e-12);
+    let err = fails(&[
+        "robot",
+        "fk",
+        "--robot",
+        "human-index",
+        "--joints",
+        "0.5",
+        "--coupled",
+    ]);
+    assert!(err.contains("human-index"), "{err}");
+}
+
+#[test]
+fn ik_round_trip_and_an_unreachable_target() {
+    // A target made by FK of a pose inside the limits.
+    let target = json(&[
+        "robot",
+        "fk",
+        "--robot",
+        "human-index",
+        "--joints",
+        "0.1,0.6,0.8,0.5",
+        "--json",
+    ]);
+    let p = numbers(&target["position"]);
+    let position = p
+        .iter()
+        .map(|x| format!("{x}"))
+        .collect::<Vec<_>>()
+        .join(",");
+    let ik = json(&[
+        "robot",
+        "ik",
+        "--robot",
+        "human-index",
+        "--position",
+        &position,
+        "--json",
+    ]);
+    assert_eq!(ik["converged"], true, "{ik}");
+    let q = numbers(&ik["joints"]);
+    let joints = q
+        .iter()
+        .map(|x| format!("{x}"))
+        .collect::<Vec<_>>()
+        .join(",");
+    let back = json(&[
+        "robot",
+        "fk",
+        "--robot",
+        "human-index",
+        "--joints",
+        &joints,
+        "--json",
+    ]);
+    let err = norm(&numbers(&back["position"]), &p);
+    assert!(err < 1e-6, "round trip off by {err} m");
+    assert!(ik["position_error_m"].as_f64().unwrap() < 1e-6);
+
+    // 0.2 m is beyond the 80 mm finger: not converged, the answer inside the limits.
+    let far = json(&[
+        "robot",
+        "ik",
+        "--robot",
+        "uhand-index",
+        "--position",
+        "0.2,0,0.05",
+        "--json",
+    ]);
+    assert_eq!(far["converged"], false, "{far}");
+    assert!(far["position_error_m"].as_f64().unwrap() > 0.1);
+    let list = json(&["robot", "list", "--json"]);
+    let uhand = list["robots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["name"] == "uhand-index")
+        .unwrap()
+        .clone();
+    for (q, l) in numbers(&far["joints"])
+        .iter()
+        .zip(uhand["limits"].as_array().unwrap())
+    {
+        let [lo, hi] = numbers(l)[..] else { panic!() };
+        assert!((lo..=hi).contains(q), "{q} outside [{lo}, {hi}]");
+    }
+}
