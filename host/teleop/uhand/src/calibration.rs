@@ -243,7 +243,12 @@ impl Calibration {
             .parent()
             .filter(|p| !p.as_os_str().is_empty())
             .unwrap_or(Path::new("."));
-        let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io)?;
+        let mut builder = tempfile::Builder::new();
+        builder.prefix(".calib-").suffix(".part");
+        // An ordinary file (rw-r--r--), not a private temporary one.
+        #[cfg(unix)]
+        builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o644));
+        let mut tmp = builder.tempfile_in(dir).map_err(io)?;
         std::io::Write::write_all(&mut tmp, self.to_toml().as_bytes()).map_err(io)?;
         tmp.persist(path).map_err(|e| io(e.error))?;
         Ok(())
