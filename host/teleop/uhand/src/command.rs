@@ -128,6 +128,13 @@ impl Commander {
         }
     }
 
+    /// Whether a hand seen at `t_us` would be [`CommandState::Reacquired`] (lost for longer than
+    /// the hold), so that a pipeline can restart its filters before filtering that frame.
+    pub fn reacquiring(&self, t_us: u64) -> bool {
+        self.lost_since_us
+            .is_some_and(|since| t_us.saturating_sub(since) > self.config.hold_us)
+    }
+
     /// One frame at time `t_us`: the targets of a seen hand, or `None`.
     pub fn process(&mut self, t_us: u64, target: Option<&[ServoAngle; CHANNELS]>) -> Command {
         let first = self.last_us.is_none();
@@ -229,7 +236,9 @@ mod tests {
         );
         // The wrist's neutral, 90 degrees, is reached and not passed.
         assert_eq!(out.angles[5].deg(), 90.0);
+        assert!(c.reacquiring(t + FRAME_US));
         let back = c.process(t + FRAME_US, Some(&angles(60.0)));
+        assert!(!c.reacquiring(t + 2 * FRAME_US));
         assert_eq!(back.state, CommandState::Reacquired);
     }
 

@@ -78,6 +78,11 @@ impl HandSim {
         &self.pca
     }
 
+    /// The hand's clock: microseconds since its firmware booted.
+    pub fn time_us(&self) -> u64 {
+        self.firmware.time_us()
+    }
+
     pub fn firmware_mut(&mut self) -> &mut Firmware {
         &mut self.firmware
     }

@@ -11,11 +11,16 @@ pub mod features;
 mod ffi;
 pub mod firmware;
 pub mod hand_sim;
+pub mod handshake;
 pub mod mapping;
 pub mod pca9685;
+pub mod pipeline;
 pub mod protocol;
+pub mod rig;
 pub mod select;
 pub mod servo;
+pub mod setup;
+pub mod truth;
 
 /// Servo channels: thumb, index, middle, ring, little, wrist (PCA9685 outputs 0..=5).
 pub const CHANNELS: usize = 6;
