@@ -16,6 +16,7 @@ pub mod mapping;
 pub mod pca9685;
 pub mod pipeline;
 pub mod protocol;
+pub mod report;
 pub mod rig;
 pub mod select;
 pub mod servo;

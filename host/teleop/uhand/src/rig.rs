@@ -135,7 +135,13 @@ pub struct RigConfig(RigSettings);
 
 impl RigConfig {
     pub fn new(s: RigSettings) -> Result<Self, RigError> {
-        let bad = |field, value: f64, reason| Err(RigError::Setting { field, value, reason });
+        let bad = |field, value: f64, reason| {
+            Err(RigError::Setting {
+                field,
+                value,
+                reason,
+            })
+        };
         for (field, v) in [
             ("tick_us", s.tick_us),
             ("sample_us", s.sample_us),
@@ -477,9 +483,7 @@ pub fn run(
     let script_end = match (&input, spec.seconds) {
         (_, Some(s)) => s,
         (Input::Synthetic(src), None) => src.operator().duration(),
-        (Input::Recorded { frames, .. }, None) => {
-            frames.last().map_or(0.0, |f| f.t_ms() / 1000.0)
-        }
+        (Input::Recorded { frames, .. }, None) => frames.last().map_or(0.0, |f| f.t_ms() / 1000.0),
         (Input::Live(_), None) => 10.0,
     };
     let mut frames = Frames {
@@ -559,10 +563,8 @@ pub fn run(
             while let Some((arrival, frame)) = frames.pull(script_s) {
                 let started = Instant::now();
                 let out = chain.process(&frame);
-                rec.compute_us
-                    .push(started.elapsed().as_secs_f64() * 1e6);
-                rec.landmark_latency_ms
-                    .push((arrival - out.t_s) * 1000.0);
+                rec.compute_us.push(started.elapsed().as_secs_f64() * 1e6);
+                rec.landmark_latency_ms.push((arrival - out.t_s) * 1000.0);
                 if pending.replace(out.bytes.clone()).is_some() {
                     rec.coalesced += 1;
                 }
@@ -585,7 +587,10 @@ pub fn run(
             }
             // 3. The send limit.
             let due = last_send_us.is_none_or(|l| t_us - l >= cfg.send_interval_us);
-            if due && !link.has_pending() && let Some(bytes) = pending.take() {
+            if due
+                && !link.has_pending()
+                && let Some(bytes) = pending.take()
+            {
                 link.submit(bytes);
                 last_send_us = Some(t_us);
             }
@@ -685,7 +690,9 @@ fn sample_truth(
             {
                 *next += 1;
                 let t = line.t_ms / 1000.0;
-                let a = map.angles(&line.truth).map_err(|_| RigError::Truth { t_s: t })?;
+                let a = map
+                    .angles(&line.truth)
+                    .map_err(|_| RigError::Truth { t_s: t })?;
                 rec.truth.push((t, a));
                 rec.joints.push((t, joint_space_human(&line.truth.joints)));
             }
@@ -693,4 +700,101 @@ fn sample_truth(
         Truth::Operator(_) | Truth::None => {}
     }
     Ok(())
+}
+
+/// The ground-truth sidecar beside a landmark recording: `NAME.jsonl` -> `NAME.truth.jsonl`.
+pub fn truth_path(landmarks: &std::path::Path) -> std::path::PathBuf {
+    let stem = landmarks
+        .file_stem()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    landmarks.with_file_name(format!("{stem}.truth.jsonl"))
+}
+
+/// What a run on a real port did (no simulated hand: robot-side counters only).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PortRun {
+    pub frames: u64,
+    pub dropped: u64,
+    pub host: HostStats,
+    pub source: SourceStats,
+    pub serial: SerialStats,
+    /// Seconds until the link first became ready.
+    pub connect_s: f64,
+}
+
+/// The PC side on a real serial port, paced by the wall clock: the link opens `port` (the Uno
+/// resets), waits, pings, and only then do frames flow; a missing or unplugged port is reopened
+/// with backoff. Fails when the link is not ready within the connect timeout, naming why.
+pub fn run_port(
+    host: &HostConfig,
+    serial: SerialConfig,
+    rig: &RigConfig,
+    port: &str,
+    input: Input,
+    seconds: f64,
+    progress: &mut dyn FnMut(f64),
+) -> Result<PortRun, RigError> {
+    use inhand_teleop::clock::MonotonicClock;
+    use inhand_teleop::transport::serial::PortPath;
+    let cfg = rig.settings();
+    let mut chain = HostChain::new(host)?;
+    let clock = MonotonicClock::new();
+    let opener = PortPath::new(port, 115_200).map_err(|e| RigError::NotReady {
+        waited_s: 0.0,
+        last: e.to_string(),
+    })?;
+    let mut link = SerialLink::new(serial, opener, PingHandshake::new(), clock.now());
+    let start = Instant::now();
+    let mut frames = Frames {
+        input,
+        next: None,
+        cursor: 0,
+        last_arrival: f64::NEG_INFINITY,
+        end_s: seconds,
+    };
+    let mut ready_at: Option<Instant> = None;
+    let mut pending: Option<Vec<u8>> = None;
+    let mut last_send: Option<Instant> = None;
+    let send_every = Duration::from_micros(cfg.send_interval_us);
+    loop {
+        let state = link.tick(&clock);
+        if ready_at.is_none() {
+            if state == LinkState::Ready {
+                ready_at = Some(Instant::now());
+            } else if start.elapsed().as_secs_f64() > cfg.connect_timeout_s {
+                return Err(RigError::NotReady {
+                    waited_s: cfg.connect_timeout_s,
+                    last: link
+                        .last_error()
+                        .map_or_else(|| format!("{state:?}"), |e| e.to_string()),
+                });
+            }
+        }
+        if let Some(t0) = ready_at {
+            let script_s = t0.elapsed().as_secs_f64();
+            while let Some((_, frame)) = frames.pull(script_s) {
+                pending = Some(chain.process(&frame).bytes);
+            }
+            if last_send.is_none_or(|l| l.elapsed() >= send_every)
+                && let Some(bytes) = pending.take()
+            {
+                link.submit(bytes);
+                last_send = Some(Instant::now());
+            }
+            progress(script_s);
+            if frames.ended(script_s) {
+                break;
+            }
+        }
+        std::thread::sleep(Duration::from_micros(cfg.tick_us));
+    }
+    let source = frames.stats();
+    Ok(PortRun {
+        frames: chain.stats().frames,
+        dropped: source.dropped.total(),
+        host: chain.stats(),
+        source,
+        serial: link.stats(),
+        connect_s: ready_at.map_or(0.0, |r| (r - start).as_secs_f64()),
+    })
 }

@@ -71,7 +71,10 @@ pub fn calibrate(
 ) -> Result<Calibration, SetupError> {
     let windows = calibration_windows(script)?;
     let op = inhand_teleop::operator::Operator::new(profile.clone(), script, seed);
-    let (w, h) = (f64::from(op.camera().width()), f64::from(op.camera().height()));
+    let (w, h) = (
+        f64::from(op.camera().width()),
+        f64::from(op.camera().height()),
+    );
     let mut src = SyntheticSource::new(op, noise, inhand_rng::mix(seed, 0xca1), None);
     let (mut open, mut fist) = (Vec::new(), Vec::new());
     while let Some(f) = src.next_frame() {
@@ -144,5 +147,186 @@ pub fn hand_config(channels: &Channels, seed: u64) -> Result<HandSimConfig, Setu
         pca,
         servo: ServoConfig::new(ServoSettings::default())?,
         initial_deg: [90.0; CHANNELS],
+    })
+}
+
+/// One synthetic session: calibrate `profile` with the `calibration` script, then run `script`
+/// through the whole simulated pipeline.
+#[derive(Clone, Debug)]
+pub struct Session {
+    pub profile: Profile,
+    pub script: Script,
+    pub noise: NoiseModel,
+    pub filter: FilterKind,
+    pub seconds: Option<f64>,
+    pub seed: u64,
+    /// A calibration to use instead of the session's own.
+    pub calibration: Option<Calibration>,
+    pub rig: crate::rig::RigSettings,
+}
+
+impl Session {
+    /// The rig's spec for this session (calibrating first unless a calibration is given).
+    pub fn spec(&self) -> Result<crate::rig::RigSpec, SessionError> {
+        let calibration = match &self.calibration {
+            Some(c) => c.clone(),
+            None => calibrate(
+                &self.profile,
+                &Script::load("calibration").map_err(SetupError::from)?,
+                self.noise,
+                self.seed,
+            )?,
+        };
+        let host = host_config(calibration, self.filter, handedness(&self.profile));
+        let hand = hand_config(&host.channels, self.seed)?;
+        Ok(crate::rig::RigSpec {
+            host,
+            hand,
+            serial: inhand_teleop::transport::serial::SerialConfig::new(
+                inhand_teleop::transport::serial::SerialSpec::arduino_uno(),
+            )
+            .map_err(SessionError::Serial)?,
+            rig: crate::rig::RigConfig::new(crate::rig::RigSettings {
+                seed: self.seed,
+                ..self.rig.clone()
+            })?,
+            seconds: self.seconds,
+        })
+    }
+
+    /// The synthetic source of this session.
+    pub fn source(&self) -> SyntheticSource {
+        let op =
+            inhand_teleop::operator::Operator::new(self.profile.clone(), &self.script, self.seed);
+        SyntheticSource::new(
+            op,
+            self.noise,
+            inhand_rng::mix(self.seed, 0x5e55),
+            self.seconds,
+        )
+    }
+
+    /// Calibrate and run; `progress` gets the script time reached.
+    pub fn run(
+        &self,
+        progress: &mut dyn FnMut(f64),
+    ) -> Result<(crate::rig::RunRecord, crate::report::Report), SessionError> {
+        let spec = self.spec()?;
+        let rec = crate::rig::run(
+            &spec,
+            crate::rig::Input::Synthetic(Box::new(self.source())),
+            progress,
+        )?;
+        let report = crate::report::Report::of(&rec, &spec.host.channels);
+        Ok((rec, report))
+    }
+}
+
+/// Errors of a session.
+#[derive(Debug, Error)]
+pub enum SessionError {
+    #[error(transparent)]
+    Setup(#[from] SetupError),
+    #[error(transparent)]
+    Rig(#[from] crate::rig::RigError),
+    #[error("serial settings: {0}")]
+    Serial(inhand_teleop::transport::serial::SerialConfigError),
+    #[error("the runs gave no ground-truth samples or transitions to compare")]
+    NoTruth,
+}
+
+impl From<OperatorError> for SessionError {
+    fn from(e: OperatorError) -> Self {
+        SessionError::Setup(SetupError::Operator(e))
+    }
+}
+
+impl From<CalibrationError> for SessionError {
+    fn from(e: CalibrationError) -> Self {
+        SessionError::Setup(SetupError::Calibration(e))
+    }
+}
+
+/// The paper's four subjects (Sec. 5).
+pub const SUBJECTS: [&str; 4] = ["adult_m", "adult_f", "young_a", "young_b"];
+
+/// One subject's row of the Table 3 comparison.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SubjectRow {
+    pub profile: String,
+    pub metrics: crate::report::PerChannel<crate::report::Cells>,
+    pub latency_median_ms: Option<f64>,
+}
+
+/// The Table 3 comparison (`inhand teleop uhand metrics --json`).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Table3Report {
+    pub subjects: Vec<SubjectRow>,
+    /// Every subject's samples pooled.
+    pub pooled: crate::report::PerChannel<crate::report::Cells>,
+    pub paper: crate::report::PerChannel<crate::report::Cells>,
+    /// Pooled RMSE and MAE both within [0.5x, 2x] of the paper's cells.
+    pub within_half_to_double: crate::report::PerChannel<bool>,
+    /// Motion to the servo's half travel over every subject's transitions, milliseconds.
+    pub latency_median_ms: f64,
+    pub latency_p99_ms: f64,
+    pub note: &'static str,
+}
+
+/// What matching Table 3 in simulation does and does not show.
+pub const TABLE3_NOTE: &str = "The noise and lag models were tuned once to land near the paper's \
+Table 3; matching it in simulation shows the pipeline and its models are consistent with the \
+paper's numbers, and says nothing about the real system.";
+
+/// Run `base` (its profile replaced) for each of the four subjects and pool the samples.
+pub fn table3(
+    base: &Session,
+    progress: &mut dyn FnMut(&str, f64),
+) -> Result<Table3Report, SessionError> {
+    use crate::report::{Cells, PAPER_TABLE3, PerChannel, cells, pairs, transitions};
+    let mut pooled: [(Vec<f64>, Vec<f64>); CHANNELS] = Default::default();
+    let mut subjects = Vec::new();
+    let mut delays = Vec::new();
+    for name in SUBJECTS {
+        let s = Session {
+            profile: Profile::load(name)?,
+            ..base.clone()
+        };
+        let (rec, report) = s.run(&mut |t| progress(name, t))?;
+        for (k, (r, t)) in pairs(&rec).into_iter().enumerate() {
+            pooled[k].0.extend(r);
+            pooled[k].1.extend(t);
+        }
+        delays.extend(transitions(&rec).iter().map(|d| d.0 * 1000.0));
+        if let Some(m) = report.metrics {
+            subjects.push(SubjectRow {
+                profile: name.into(),
+                metrics: m,
+                latency_median_ms: report.latency_ms.map(|l| l.median),
+            });
+        }
+    }
+    let pooled = cells(&pooled).ok_or(SessionError::NoTruth)?;
+    let paper = PerChannel::from_array(PAPER_TABLE3.map(|(mse, rmse_deg, mae_deg, mape)| Cells {
+        mse,
+        rmse_deg,
+        mae_deg,
+        mape,
+    }));
+    let inside = |ours: f64, theirs: f64| (0.5 * theirs..=2.0 * theirs).contains(&ours);
+    let within = std::array::from_fn(|k| {
+        let (o, p) = (pooled.to_array()[k], paper.to_array()[k]);
+        inside(o.rmse_deg, p.rmse_deg) && inside(o.mae_deg, p.mae_deg)
+    });
+    delays.sort_by(f64::total_cmp);
+    let q = |p| inhand_teleop::metrics::quantile(&delays, p).map_err(|_| SessionError::NoTruth);
+    Ok(Table3Report {
+        subjects,
+        pooled,
+        paper,
+        within_half_to_double: PerChannel::from_array(within),
+        latency_median_ms: q(0.5)?,
+        latency_p99_ms: q(0.99)?,
+        note: TABLE3_NOTE,
     })
 }

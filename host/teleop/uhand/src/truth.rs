@@ -10,7 +10,7 @@ use inhand_teleop::operator::{HandTruth, JointAngles};
 
 use crate::CHANNELS;
 use crate::calibration::Calibration;
-use crate::features::{Features, FeatureError, Points};
+use crate::features::{FeatureError, Features, Points};
 use crate::mapping::{Channels, MapMode, ServoAngle, pose, servo_angles};
 
 /// The noise-free landmarks of a truth in the pixel scale of [`crate::features::to_pixels`]:
@@ -46,14 +46,21 @@ impl TruthMap {
     /// `s_truth` of one instant, degrees.
     pub fn angles(&self, truth: &HandTruth) -> Result<[f64; CHANNELS], FeatureError> {
         let f = Features::measure(&truth_points(truth, self.focal_px))?;
-        Ok(servo_angles(&pose(&f, &self.calibration, self.map), &self.channels).map(ServoAngle::deg))
+        Ok(
+            servo_angles(&pose(&f, &self.calibration, self.map), &self.channels)
+                .map(ServoAngle::deg),
+        )
     }
 }
 
 /// The summed upper limits of each finger's flexion joints in the operator's model (thumb CMC +
 /// MCP + IP, the fingers' MCP + PIP + DIP), degrees: the human's full fist.
 fn fist_deg(k: usize) -> f64 {
-    let joints: [usize; 3] = if k == 0 { [0, 2, 3] } else { [4 * k, 4 * k + 2, 4 * k + 3] };
+    let joints: [usize; 3] = if k == 0 {
+        [0, 2, 3]
+    } else {
+        [4 * k, 4 * k + 2, 4 * k + 3]
+    };
     joints.iter().map(|&j| LIMITS_DEG[j][1]).sum()
 }
 
