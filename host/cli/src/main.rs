@@ -53,6 +53,9 @@ enum Command {
     /// The teleoperation robots: list them, forward and inverse kinematics (metres, radians).
     #[command(subcommand)]
     Robot(commands::robot::Command),
+    /// The teleoperation pipelines: `inhand teleop uhand run|metrics`.
+    #[command(subcommand)]
+    Teleop(commands::teleop::Command),
 }
 
 fn main() -> ExitCode {
@@ -70,6 +73,7 @@ fn main() -> ExitCode {
         Command::Flash(a) => commands::flash::run(a),
         Command::Scenario(a) => commands::scenario::run(a),
         Command::Robot(c) => commands::robot::run(c),
+        Command::Teleop(c) => commands::teleop::run(c),
         Command::Weights(c) => commands::weights::run(c),
     };
     match result {

@@ -10,6 +10,7 @@ pub mod quantize;
 pub mod robot;
 pub mod scenario;
 pub mod simulate;
+pub mod teleop;
 pub mod train;
 pub mod validate;
 pub mod weights;

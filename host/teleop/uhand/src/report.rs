@@ -223,9 +223,9 @@ pub fn pairs(rec: &RunRecord) -> [(Vec<f64>, Vec<f64>); CHANNELS] {
     let mut out: [(Vec<f64>, Vec<f64>); CHANNELS] = Default::default();
     for (t, truth) in &rec.truth {
         if let Some(robot) = at(&rec.robot, *t) {
-            for k in 0..CHANNELS {
-                out[k].0.push(robot[k]);
-                out[k].1.push(truth[k]);
+            for (k, o) in out.iter_mut().enumerate() {
+                o.0.push(robot[k]);
+                o.1.push(truth[k]);
             }
         }
     }
@@ -238,9 +238,9 @@ pub fn joint_pairs(rec: &RunRecord, channels: &Channels) -> [(Vec<f64>, Vec<f64>
     for (t, human) in &rec.joints {
         if let Some(robot) = at(&rec.robot, *t) {
             let r = joint_space_robot(&robot, channels);
-            for k in 0..CHANNELS {
-                out[k].0.push(r[k]);
-                out[k].1.push(human[k]);
+            for (k, o) in out.iter_mut().enumerate() {
+                o.0.push(r[k]);
+                o.1.push(human[k]);
             }
         }
     }
@@ -255,8 +255,8 @@ pub fn cells(pairs: &[(Vec<f64>, Vec<f64>); CHANNELS]) -> Option<PerChannel<Cell
         mae_deg: 0.0,
         mape: None,
     }; CHANNELS];
-    for k in 0..CHANNELS {
-        c[k] = error_metrics(&pairs[k].0, &pairs[k].1).ok()?.into();
+    for (c, p) in c.iter_mut().zip(pairs) {
+        *c = error_metrics(&p.0, &p.1).ok()?.into();
     }
     Some(PerChannel::from_array(c))
 }
@@ -363,11 +363,11 @@ pub fn hold_jitter(rec: &RunRecord) -> Option<PerChannel<f64>> {
     Some(PerChannel::from_array(out))
 }
 
+/// Picks (reference, follower) angles of a frame.
+type Pick<'a> = &'a dyn Fn(&crate::rig::FrameLog) -> Option<([f64; CHANNELS], [f64; CHANNELS])>;
+
 /// Lag of `follower` behind `reference`, both sampled at the frames, in ms; median over channels.
-fn frame_lag(
-    rec: &RunRecord,
-    pick: &dyn Fn(&crate::rig::FrameLog) -> Option<([f64; CHANNELS], [f64; CHANNELS])>,
-) -> Option<f64> {
+fn frame_lag(rec: &RunRecord, pick: Pick<'_>) -> Option<f64> {
     let period = rec.frame_period_s;
     let rows: Vec<_> = rec.frames.iter().filter_map(pick).collect();
     let mut lags = Vec::new();
@@ -443,8 +443,8 @@ pub fn truth_lag(rec: &RunRecord) -> Option<PerChannel<f64>> {
         _ => return None,
     };
     let mut out = [0.0; CHANNELS];
-    for k in 0..CHANNELS {
-        out[k] = lag(&p[k].1, &p[k].0, dt, (p[k].0.len() / 2).min(100))
+    for (o, (robot, truth)) in out.iter_mut().zip(&p) {
+        *o = lag(truth, robot, dt, (robot.len() / 2).min(100))
             .ok()?
             .seconds
             * 1000.0;

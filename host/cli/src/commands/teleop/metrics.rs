@@ -1,0 +1,76 @@
+//! `inhand teleop uhand metrics`: the MediaPipe-to-uHand paper's Table 3 (MSE, RMSE, MAE, MAPE
+//! per finger and the wrist, servo space) over the four subject profiles, pooled, beside the
+//! paper's values (`docs/teleop/uhand.md` section 8).
+
+use anyhow::Result;
+use inhand_teleop::filter::FilterKind;
+use inhand_teleop::landmarks::NoiseConfig;
+use inhand_teleop::operator::{Profile, Script};
+use inhand_teleop_uhand::report::table3_text;
+use inhand_teleop_uhand::rig::RigSettings;
+use inhand_teleop_uhand::setup::{SUBJECTS, Session, table3};
+
+use super::run::bar;
+use crate::commands::print_json;
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[arg(long, default_value = "kalman")]
+    filter: FilterKind,
+    /// A gesture script (default: the default script).
+    #[arg(long)]
+    script: Option<String>,
+    /// Seconds of script time per subject (default: the whole script).
+    #[arg(long)]
+    seconds: Option<f64>,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let script = match &a.script {
+        Some(s) => Script::load(s)?,
+        None => Script::default_script()?,
+    };
+    let base = Session {
+        profile: Profile::load(SUBJECTS[0])?,
+        script,
+        noise: NoiseConfig::standard().validate()?,
+        filter: a.filter,
+        seconds: a.seconds,
+        seed: a.seed,
+        calibration: None,
+        rig: RigSettings::default(),
+    };
+    let progress = bar(SUBJECTS.len() as f64 * a.seconds.unwrap_or(25.0), "Table 3");
+    let mut done = 0.0;
+    let mut last = String::new();
+    let per = a.seconds.unwrap_or(25.0);
+    let report = table3(&base, &mut |name, t| {
+        if name != last {
+            if !last.is_empty() {
+                done += per;
+            }
+            last = name.to_string();
+        }
+        progress.set_position(((done + t.min(per)) * 10.0) as u64);
+    })?;
+    progress.finish_and_clear();
+    if a.json {
+        return print_json(&report);
+    }
+    outln!(
+        "Pooled over {} (ours / the paper's Table 3):",
+        SUBJECTS.join(", ")
+    );
+    outln!("{}", table3_text(&report.pooled));
+    outln!(
+        "motion to 50 % servo travel: median {:.0} ms, p99 {:.0} ms",
+        report.latency_median_ms,
+        report.latency_p99_ms
+    );
+    outln!("{}", report.note);
+    Ok(())
+}
