@@ -135,11 +135,11 @@ impl HostChain {
         let filter = Filter::new(&config.filter)?;
         Ok(Self {
             selector: HandSelector::new(config.handedness),
-            calibration: config.calibration.clone(),
-            channels: config.channels.clone(),
+            calibration: config.calibration,
+            channels: config.channels,
             map: config.map,
             filters: std::array::from_fn(|_| filter.clone()),
-            commander: Commander::new(config.command, config.channels.clone())?,
+            commander: Commander::new(config.command, config.channels)?,
             pwm: config.pwm,
             width: config.width,
             height: config.height,

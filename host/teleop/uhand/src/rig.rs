@@ -426,9 +426,9 @@ impl Frames {
 
     fn stats(&self) -> SourceStats {
         match &self.input {
-            Input::Synthetic(src) => src.stats().clone(),
-            Input::Recorded { stats, .. } => stats.clone(),
-            Input::Live(src) => src.stats().clone(),
+            Input::Synthetic(src) => *src.stats(),
+            Input::Recorded { stats, .. } => *stats,
+            Input::Live(src) => *src.stats(),
         }
     }
 }
@@ -461,8 +461,8 @@ pub fn run(
     let mut chain = HostChain::new(&spec.host)?;
     let truth_map = |focal: f64| {
         TruthMap::new(
-            spec.host.calibration.clone(),
-            spec.host.channels.clone(),
+            spec.host.calibration,
+            spec.host.channels,
             spec.host.map,
             focal,
         )
@@ -635,7 +635,7 @@ pub fn run(
                     _ => f64::NAN,
                 }),
             ));
-            let on_sample = (t_us - t0) % cfg.sample_us == 0;
+            let on_sample = (t_us - t0).is_multiple_of(cfg.sample_us);
             sample_truth(&mut truth, map.as_ref(), ts, on_sample, &mut rec)?;
         }
         if let Some(end) = end_at

@@ -169,7 +169,7 @@ impl Session {
     /// The rig's spec for this session (calibrating first unless a calibration is given).
     pub fn spec(&self) -> Result<crate::rig::RigSpec, SessionError> {
         let calibration = match &self.calibration {
-            Some(c) => c.clone(),
+            Some(c) => *c,
             None => calibrate(
                 &self.profile,
                 &Script::load("calibration").map_err(SetupError::from)?,

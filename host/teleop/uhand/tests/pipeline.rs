@@ -323,7 +323,7 @@ fn nan_and_malformed_landmarks_never_reach_the_encoder() {
     while let Some(f) = r.poll() {
         good.push(f);
     }
-    let stats = r.stats().clone();
+    let stats = *r.stats();
     assert!(stats.dropped.count >= 4, "{stats:?}");
     assert!(stats.dropped.total() >= 8, "{stats:?}");
     let spec = session(FilterKind::Kalman, 2.0).spec().unwrap();
