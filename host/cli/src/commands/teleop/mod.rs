@@ -3,10 +3,10 @@
 //! and gesture sequence through the same two flags, [`OperatorArgs`].
 
 pub mod calibrate;
+pub mod metrics;
+pub mod run;
 pub mod synth;
 pub mod workspace;
-
-use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use inhand_teleop::operator::{Profile, Script};
@@ -23,6 +23,11 @@ pub enum Command {
 /// `inhand teleop uhand ...`.
 #[derive(clap::Subcommand)]
 pub enum UhandCommand {
+    /// Run the pipeline on a synthetic operator, a recording or UDP, into the simulated hand
+    /// (default) or a real serial port.
+    Run(run::Args),
+    /// The paper's Table 3 over the four subject profiles, ours beside the paper's.
+    Metrics(metrics::Args),
     /// Write a landmark recording (JSONL) and its ground truth for a subject and a script.
     Synth(synth::Args),
     /// Per-user calibration (open hand, then fist) from a recording or a synthetic subject.
@@ -68,20 +73,11 @@ impl OperatorArgs {
     }
 }
 
-/// The ground-truth sidecar of a landmark recording: `NAME.jsonl` -> `NAME.truth.jsonl`
-/// (any other name gets `.truth.jsonl` appended).
-pub fn truth_path(landmarks: &Path) -> PathBuf {
-    let name = landmarks
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let stem = name.strip_suffix(".jsonl").unwrap_or(&name);
-    landmarks.with_file_name(format!("{stem}.truth.jsonl"))
-}
-
 pub fn run(c: Command) -> Result<()> {
     match c {
         Command::Uhand(u) => match u {
+            UhandCommand::Run(a) => run::run(a),
+            UhandCommand::Metrics(a) => metrics::run(a),
             UhandCommand::Synth(a) => synth::run(a),
             UhandCommand::Calibrate(a) => calibrate::run(a),
             UhandCommand::Workspace(a) => workspace::run(a),

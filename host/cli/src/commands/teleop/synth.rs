@@ -10,8 +10,9 @@ use inhand_teleop::landmarks::{NoiseConfig, RecordingWriter, SyntheticSource};
 use inhand_teleop::operator::Operator;
 use serde::Serialize;
 
-use super::{OperatorArgs, truth_path};
+use super::OperatorArgs;
 use crate::commands::print_json;
+use inhand_teleop_uhand::rig::truth_path;
 
 /// `--noise`: the presets of the synthetic stream's models.
 #[derive(Clone, Copy, Debug, Default, ValueEnum)]
