@@ -1,0 +1,8 @@
+//! The RGB-D marker pipeline of the arm-and-hand paper ("A RGB-D Camera-Based Approach for Robot
+//! Arm-Hand Teleoperated Control"), described in `docs/teleop/lwr.md`: eleven blue markers on the
+//! operator's hand seen by an RGB-D camera, tracked by a Rao-Blackwellized particle filter, lifted
+//! to 3-D; the fingers' flexion codes select a workspace quadrant and a grasp, the wrist drives a
+//! KUKA LWR 4+ through geometric IK behind an FRI-like loop, and a DLR/HIT Hand II closes the
+//! grasp from a grasp database.
+
+pub mod code;
