@@ -27,6 +27,35 @@ fn norm(a: &[f64], b: &[f64]) -> f64 {
         .sqrt()
 }
 
+/// Comma-separated numbers, as `--joints` and `--position` take them.
+fn csv(values: &[f64]) -> String {
+    values
+        .iter()
+        .map(|x| format!("{x}"))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// `inhand robot fk` of `robot` at `joints`: the tip position.
+fn fk_position(robot: &str, joints: &[f64]) -> Vec<f64> {
+    let fk = json(&[
+        "robot",
+        "fk",
+        "--robot",
+        robot,
+        "--joints",
+        &csv(joints),
+        "--json",
+    ]);
+    numbers(&fk["position"])
+}
+
+/// FK of the joints an IK answered reaches `position` within a micrometre.
+fn assert_fk_reaches(robot: &str, joints: &[f64], position: &[f64]) {
+    let err = norm(&fk_position(robot, joints), position);
+    assert!(err < 1e-6, "{robot}: round trip off by {err} m");
+}
+
 #[test]
 fn list_shows_both_index_fingers_with_their_limits() {
     let v = json(&["robot", "list", "--json"]);
@@ -136,11 +165,7 @@ fn fk_coupled_follows_the_single_servo() {
         .collect();
     assert!(norm(&q, &expected) < 1e-12, "{q:?}");
     // The same pose through the four-joint chain.
-    let joints = q
-        .iter()
-        .map(|x| format!("{x}"))
-        .collect::<Vec<_>>()
-        .join(",");
+    let joints = csv(&q);
     let direct = json(&[
         "robot",
         "fk",
@@ -166,21 +191,8 @@ fn fk_coupled_follows_the_single_servo() {
 #[test]
 fn ik_round_trip_and_an_unreachable_target() {
     // A target made by FK of a pose inside the limits.
-    let target = json(&[
-        "robot",
-        "fk",
-        "--robot",
-        "human-index",
-        "--joints",
-        "0.1,0.6,0.8,0.5",
-        "--json",
-    ]);
-    let p = numbers(&target["position"]);
-    let position = p
-        .iter()
-        .map(|x| format!("{x}"))
-        .collect::<Vec<_>>()
-        .join(",");
+    let p = fk_position("human-index", &[0.1, 0.6, 0.8, 0.5]);
+    let position = csv(&p);
     let ik = json(&[
         "robot",
         "ik",
@@ -191,23 +203,7 @@ fn ik_round_trip_and_an_unreachable_target() {
         "--json",
     ]);
     assert_eq!(ik["converged"], true, "{ik}");
-    let q = numbers(&ik["joints"]);
-    let joints = q
-        .iter()
-        .map(|x| format!("{x}"))
-        .collect::<Vec<_>>()
-        .join(",");
-    let back = json(&[
-        "robot",
-        "fk",
-        "--robot",
-        "human-index",
-        "--joints",
-        &joints,
-        "--json",
-    ]);
-    let err = norm(&numbers(&back["position"]), &p);
-    assert!(err < 1e-6, "round trip off by {err} m");
+    assert_fk_reaches("human-index", &numbers(&ik["joints"]), &p);
     assert!(ik["position_error_m"].as_f64().unwrap() < 1e-6);
 
     // 0.2 m is beyond the 80 mm finger: not converged, the answer inside the limits.
@@ -263,21 +259,8 @@ fn mycobot280_is_listed_with_table_3_and_its_ik_round_trips() {
         assert!(lo == -hi && (hi - t).abs() < 2e-3, "{l} vs {t}");
     }
 
-    let target = json(&[
-        "robot",
-        "fk",
-        "--robot",
-        "mycobot280",
-        "--joints",
-        "0.3,-0.6,-0.9,-0.8,0.2,0",
-        "--json",
-    ]);
-    let p = numbers(&target["position"]);
-    let position = p
-        .iter()
-        .map(|x| format!("{x}"))
-        .collect::<Vec<_>>()
-        .join(",");
+    let p = fk_position("mycobot280", &[0.3, -0.6, -0.9, -0.8, 0.2, 0.0]);
+    let position = csv(&p);
     let ik = json(&[
         "robot",
         "ik",
@@ -295,22 +278,7 @@ fn mycobot280_is_listed_with_table_3_and_its_ik_round_trips() {
         let [lo, hi] = numbers(l)[..] else { panic!() };
         assert!((lo..=hi).contains(v), "{v} outside [{lo}, {hi}]");
     }
-    let joints = q
-        .iter()
-        .map(|x| format!("{x}"))
-        .collect::<Vec<_>>()
-        .join(",");
-    let back = json(&[
-        "robot",
-        "fk",
-        "--robot",
-        "mycobot280",
-        "--joints",
-        &joints,
-        "--json",
-    ]);
-    let err = norm(&numbers(&back["position"]), &p);
-    assert!(err < 1e-6, "round trip off by {err} m");
+    assert_fk_reaches("mycobot280", &q, &p);
 
     // Half a metre up is beyond the 280 mm arm: not converged, still inside the limits.
     let far = json(&[

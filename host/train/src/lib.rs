@@ -317,7 +317,7 @@ pub fn train(data: &Dataset, config: &TrainConfig, progress: &mut dyn Progress) 
     'epochs: for epoch in 1..=config.epochs {
         let epoch_started = Instant::now();
         for i in (1..n).rev() {
-            let j = ((rng.next_u64() >> 32) * (i as u64 + 1) >> 32) as usize;
+            let j = (((rng.next_u64() >> 32) * (i as u64 + 1)) >> 32) as usize;
             order.swap(i, j);
         }
         let mut sum = 0.0f64;
