@@ -12,6 +12,13 @@
 //!   paper ("Human-Robot Interaction Using Dynamic Hand Gesture for Teleoperation of Quadruped
 //!   Robots with a Robotic Arm", Sec. 3.2.2-3.2.3): the vendor's modified DH table of the 280 Pi
 //!   and the joint limits of the paper's Table 3.
+//! - `kuka-lwr4`: the KUKA LWR 4+ of the arm-and-hand paper ("A RGB-D Camera-Based Approach for
+//!   Robot Arm-Hand Teleoperated Control", Sec. III): the standard DH table to the flange (no
+//!   hand row; shoulder 310.5, elbow 400, wrist 390, flange 78 mm), the hard joint limits
+//!   (+-170, +-120 deg alternating) and the maximum joint speeds of the public URDF.
+//! - `dlr-hit-finger`: one finger of the DLR/HIT Hand II of the same paper (Table 1's
+//!   DoFs: A/A MCP, F/E MCP, F/E PIP; the distal joint coupled 1:1 to the PIP) on the
+//!   four-row finger structure of `uhand-index`.
 
 use super::{Convention, Coupling, DhRow, Robot, RobotSpec};
 
@@ -86,6 +93,40 @@ const MYCOBOT_LIMITS_DEG: [[f64; 2]; 6] = [
 /// speed; its bus servos reach about 270 deg/s unloaded, and an arm under load is slower).
 const MYCOBOT_DEG_S: f64 = 160.0;
 
+const fn dh(a_mm: f64, alpha_deg: f64, d_mm: f64) -> RowMmDeg {
+    RowMmDeg {
+        a_mm,
+        alpha_deg,
+        d_mm,
+        offset_deg: 0.0,
+    }
+}
+
+/// The KUKA LWR 4+'s joint limits (the public URDF of the arm; soft limits +-160/+-110 deg lie
+/// inside them and are the IK's business, `docs/teleop/lwr.md` section 7).
+const LWR_LIMITS_DEG: [[f64; 2]; 7] = [
+    [-170.0, 170.0],
+    [-120.0, 120.0],
+    [-170.0, 170.0],
+    [-120.0, 120.0],
+    [-170.0, 170.0],
+    [-120.0, 120.0],
+    [-170.0, 170.0],
+];
+
+/// The LWR 4+'s maximum joint speeds (the same URDF).
+const LWR_DEG_S: [f64; 7] = [110.0, 110.0, 128.0, 128.0, 204.0, 184.0, 184.0];
+
+/// *Assumption*: the DLR/HIT Hand II's link lengths are not public; proximal 55, middle 25,
+/// distal 25 mm fit its fingers, about two thirds the size of the DLR Hand II's (75/40/40 mm).
+const DLR_HIT_LINKS_MM: [f64; 3] = [55.0, 25.0, 25.0];
+/// The base joint's abduction range (+-15 deg, the public finger description); *assumption*:
+/// MCP and PIP flexion 0-90 deg, the DIP following the PIP 1:1.
+const DLR_HIT_LIMITS_DEG: [[f64; 2]; 4] = [[-15.0, 15.0], [0.0, 90.0], [0.0, 90.0], [0.0, 90.0]];
+/// *Assumption*: 360 deg/s per joint, the DLR Hand II data sheet's joint speed (its successor
+/// uses the same motor and gear family).
+const DLR_HIT_DEG_S: f64 = 360.0;
+
 const fn uhand_speed(span: f64) -> f64 {
     UHAND_SERVO_DEG_S * span / 180.0
 }
@@ -152,6 +193,38 @@ pub const TABLE: &[Entry] = &[
         limits_deg: &MYCOBOT_LIMITS_DEG,
         velocity_deg_s: &[MYCOBOT_DEG_S; 6],
         coupling_deg: None,
+    },
+    Entry {
+        name: "kuka-lwr4",
+        convention: Convention::Standard,
+        // (a, alpha, d) in mm and deg, no offsets: shoulder, elbow, wrist, flange.
+        rows: &[
+            dh(0.0, 90.0, 310.5),
+            dh(0.0, -90.0, 0.0),
+            dh(0.0, -90.0, 400.0),
+            dh(0.0, 90.0, 0.0),
+            dh(0.0, 90.0, 390.0),
+            dh(0.0, -90.0, 0.0),
+            dh(0.0, 0.0, 78.0),
+        ],
+        limits_deg: &LWR_LIMITS_DEG,
+        velocity_deg_s: &LWR_DEG_S,
+        coupling_deg: None,
+    },
+    Entry {
+        name: "dlr-hit-finger",
+        convention: Convention::Standard,
+        rows: &[
+            row(0.0, 90.0),
+            row(DLR_HIT_LINKS_MM[0], 0.0),
+            row(DLR_HIT_LINKS_MM[1], 0.0),
+            row(DLR_HIT_LINKS_MM[2], 0.0),
+        ],
+        limits_deg: &DLR_HIT_LIMITS_DEG,
+        velocity_deg_s: &[DLR_HIT_DEG_S; 4],
+        // The closing curl `--coupled` drives: no abduction, MCP and PIP together, the DIP
+        // equal to the PIP (the hand's 1:1 steel coupling).
+        coupling_deg: Some(&[[0.0, 0.0], [0.0, 90.0], [0.0, 90.0], [0.0, 90.0]]),
     },
 ];
 

@@ -97,7 +97,16 @@ fn every_builtin_entry_validates() {
         .iter()
         .map(|r| r.name().to_owned())
         .collect();
-    assert_eq!(names, ["uhand-index", "human-index", "mycobot280"]);
+    assert_eq!(
+        names,
+        [
+            "uhand-index",
+            "human-index",
+            "mycobot280",
+            "kuka-lwr4",
+            "dlr-hit-finger"
+        ]
+    );
 }
 
 #[test]
@@ -141,6 +150,50 @@ fn mycobot280_is_the_280_pi_modified_table_with_table_3_limits() {
     }
     let fk = r.fk(&q).unwrap().position;
     assert!((fk - t.fixed_view::<3, 1>(0, 3)).norm() < 1e-12);
+}
+
+#[test]
+fn kuka_lwr4_is_stretched_upright_at_zero_with_the_urdf_axes() {
+    let r = Robot::by_name("kuka-lwr4").unwrap();
+    assert_eq!(r.joints(), 7);
+    let p = r.fk(&[0.0; 7]).unwrap();
+    assert!((p.position - Vector3::new(0.0, 0.0, 1.1785)).norm() < 1e-12);
+    assert!((p.rotation - Matrix3::identity()).amax() < 1e-12);
+    // The joint axes at zero, in the base frame: z, -y, z, y, z, -y, z (the URDF's).
+    let j = r.jacobian(&[0.0; 7]).unwrap();
+    let axes = [
+        [0.0, 0.0, 1.0],
+        [0.0, -1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [0.0, -1.0, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    for (i, a) in axes.iter().enumerate() {
+        let got = Vector3::new(j[(3, i)], j[(4, i)], j[(5, i)]);
+        assert!((got - Vector3::from(*a)).norm() < 1e-12, "joint {}: {got}", i + 1);
+    }
+    let lim: Vec<f64> = r.limits().iter().map(|l| l[1].to_degrees()).collect();
+    for (got, want) in lim.iter().zip([170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 170.0]) {
+        assert!((got - want).abs() < 1e-9, "{lim:?}");
+    }
+    assert!((r.velocity_limits()[4].to_degrees() - 204.0).abs() < 1e-9);
+}
+
+#[test]
+fn dlr_hit_finger_couples_the_distal_joint_to_the_pip_one_to_one() {
+    let r = Robot::by_name("dlr-hit-finger").unwrap();
+    let p = r.fk(&[0.0; 4]).unwrap().position;
+    assert!((p - Vector3::new(0.105, 0.0, 0.0)).norm() < 1e-12);
+    for k in 0..=10 {
+        let q = r.coupled_joints(f64::from(k) / 10.0).unwrap();
+        assert_eq!(q[0], 0.0);
+        assert_eq!(q[2], q[3]);
+    }
+    let q = r.coupled_joints(1.0).unwrap();
+    assert!((q[1] - deg(90.0)).abs() < 1e-12 && (q[3] - deg(90.0)).abs() < 1e-12);
+    assert_eq!(r.limits()[0], [deg(-15.0), deg(15.0)]);
 }
 
 #[test]
@@ -362,7 +415,7 @@ fn fk_report_coupled_takes_one_u() {
 fn robot_list_json() {
     let v = serde_json::to_value(robot_list(&robots::builtin())).unwrap();
     let list = v["robots"].as_array().unwrap();
-    assert_eq!(list.len(), 3);
+    assert_eq!(list.len(), 5);
     assert_eq!(list[0]["name"], "uhand-index");
     assert_eq!(list[2]["name"], "mycobot280");
     assert_eq!(list[2]["convention"], "modified");
