@@ -6,3 +6,4 @@
 //! grasp from a grasp database.
 
 pub mod code;
+pub mod ik;

@@ -172,10 +172,17 @@ fn kuka_lwr4_is_stretched_upright_at_zero_with_the_urdf_axes() {
     ];
     for (i, a) in axes.iter().enumerate() {
         let got = Vector3::new(j[(3, i)], j[(4, i)], j[(5, i)]);
-        assert!((got - Vector3::from(*a)).norm() < 1e-12, "joint {}: {got}", i + 1);
+        assert!(
+            (got - Vector3::from(*a)).norm() < 1e-12,
+            "joint {}: {got}",
+            i + 1
+        );
     }
     let lim: Vec<f64> = r.limits().iter().map(|l| l[1].to_degrees()).collect();
-    for (got, want) in lim.iter().zip([170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 170.0]) {
+    for (got, want) in lim
+        .iter()
+        .zip([170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 170.0])
+    {
         assert!((got - want).abs() < 1e-9, "{lim:?}");
     }
     assert!((r.velocity_limits()[4].to_degrees() - 204.0).abs() < 1e-9);
