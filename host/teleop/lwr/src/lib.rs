@@ -6,4 +6,5 @@
 //! grasp from a grasp database.
 
 pub mod code;
+pub mod command;
 pub mod ik;
