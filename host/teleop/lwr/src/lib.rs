@@ -8,3 +8,4 @@
 pub mod code;
 pub mod command;
 pub mod ik;
+pub mod t2cmd;
