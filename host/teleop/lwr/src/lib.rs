@@ -8,4 +8,5 @@
 pub mod code;
 pub mod command;
 pub mod ik;
+pub mod mapping;
 pub mod t2cmd;
