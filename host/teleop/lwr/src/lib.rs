@@ -7,6 +7,7 @@
 
 pub mod code;
 pub mod command;
+pub mod fri;
 pub mod ik;
 pub mod mapping;
 pub mod t2cmd;

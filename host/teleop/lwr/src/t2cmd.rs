@@ -222,21 +222,21 @@ impl T2Cmd {
     }
 }
 
-/// Where T2CMD datagrams go: the core's UDP sender, or its fault injector in front of one.
-pub trait T2Out {
-    fn send_at(&mut self, now: Time, bytes: &[u8]) -> Result<(), T2Error>;
+/// Where the pipeline's datagrams (T2CMD, the FRI-like packets) go: the core's UDP sender, or
+/// its fault injector in front of one.
+pub trait DatagramOut {
+    fn send_at(&mut self, now: Time, bytes: &[u8]) -> Result<(), UdpError>;
 }
 
-impl T2Out for UdpSender {
-    fn send_at(&mut self, _now: Time, bytes: &[u8]) -> Result<(), T2Error> {
-        Ok(self.send_datagram(bytes)?)
+impl DatagramOut for UdpSender {
+    fn send_at(&mut self, _now: Time, bytes: &[u8]) -> Result<(), UdpError> {
+        self.send_datagram(bytes)
     }
 }
 
-impl<S: DatagramSink> T2Out for FaultyLink<S> {
-    fn send_at(&mut self, now: Time, bytes: &[u8]) -> Result<(), T2Error> {
-        self.send(now, bytes)?;
-        Ok(())
+impl<S: DatagramSink> DatagramOut for FaultyLink<S> {
+    fn send_at(&mut self, now: Time, bytes: &[u8]) -> Result<(), UdpError> {
+        self.send(now, bytes).map(|_| ())
     }
 }
 
@@ -248,7 +248,7 @@ pub struct T2Sender<O> {
     sent: u64,
 }
 
-impl<O: T2Out> T2Sender<O> {
+impl<O: DatagramOut> T2Sender<O> {
     pub fn new(out: O) -> Self {
         T2Sender {
             out,
