@@ -8,6 +8,7 @@
 pub mod code;
 pub mod command;
 pub mod fri;
+pub mod hand;
 pub mod ik;
 pub mod mapping;
 pub mod t2cmd;
