@@ -132,7 +132,7 @@ pub struct GraspEntry {
     pub grasp: GraspType,
     pub target: [f64; HAND_JOINTS],
     pub preshape: [f64; HAND_JOINTS],
-    /// The end effector pitched down from the reach orientation by this much (deg).
+    /// The approach axis tilted outwards from straight down by this much (deg).
     pub pitch_deg: f64,
     pub object: [Option<[f64; 2]>; 5],
 }
@@ -142,9 +142,11 @@ fn hand15(f: [[f64; 3]; 5]) -> [f64; HAND_JOINTS] {
 }
 
 /// The end effector's orientation of a grasp in the quadrant frame: the reach orientation
-/// (flange z out along the quadrant's centre line) pitched down by `pitch_deg`.
+/// (flange z down, x out along the quadrant's centre line) with the approach axis tilted
+/// outwards by `pitch_deg` about the quadrant frame's y axis.
 fn grasp_orientation(pitch_deg: f64) -> Matrix3<f64> {
-    Rotation3::from_axis_angle(&Vector3::y_axis(), (90.0 + pitch_deg).to_radians()).into_inner()
+    Rotation3::from_axis_angle(&Vector3::y_axis(), -pitch_deg.to_radians()).into_inner()
+        * crate::mapping::reach_orientation()
 }
 
 impl GraspEntry {

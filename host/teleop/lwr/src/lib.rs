@@ -11,4 +11,5 @@ pub mod fri;
 pub mod hand;
 pub mod ik;
 pub mod mapping;
+pub mod robot_pc;
 pub mod t2cmd;

@@ -199,9 +199,9 @@ impl Mapping {
 }
 
 /// The end effector's orientation while reaching, in the quadrant frame: the flange's z axis
-/// pointing out along the quadrant's centre line, its x axis down (`Ry(90 deg)`).
+/// pointing down, its x axis out along the quadrant's centre line (`Rx(180 deg)`).
 pub fn reach_orientation() -> Matrix3<f64> {
-    Rotation3::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2).into_inner()
+    Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI).into_inner()
 }
 
 /// The interpolator's settings, as written.
@@ -408,9 +408,10 @@ mod tests {
         assert!((map.position(q1, &w0, &w0) - o).norm() < 1e-15);
         let p = map.position(q1, &(w0 + Vector3::new(0.0, 0.0, 0.1)), &w0);
         assert!((p - o - Vector3::new(0.0, 0.0, -0.15)).norm() < 1e-12);
-        // The reach orientation points the flange out along the centre line.
+        // The reach orientation points the flange down, its x out along the centre line.
         let r = map.orientation(q1, &reach_orientation());
-        assert!((r.column(2) - Vector3::new(h, h, 0.0) / 0.5).norm() < 1e-12);
+        assert!((r.column(2) - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-12);
+        assert!((r.column(0) - Vector3::new(h, h, 0.0) / 0.5).norm() < 1e-12);
     }
 
     #[test]
