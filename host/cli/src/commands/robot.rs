@@ -2,8 +2,12 @@
 //! kinematics (metres and radians; `docs/teleop/core.md` section 3).
 
 use anyhow::{Context, Result};
+use inhand_teleop::kin::ik::rotation_log;
+use inhand_teleop::kin::report::IkReport;
 use inhand_teleop::kin::report::{self, IkRequest};
 use inhand_teleop::kin::{Robot, robots};
+use inhand_teleop_lwr::ik::LwrIk;
+use nalgebra::{Matrix3, Vector3};
 
 use super::print_json;
 
@@ -35,7 +39,8 @@ pub enum Command {
         json: bool,
     },
     /// Inverse kinematics (damped least squares inside the joint limits; position only unless
-    /// a rotation is given).
+    /// a rotation is given; an LWR-like arm with a rotation: the geometric solution with
+    /// q3 = 0, the branch nearest to `--from`).
     Ik {
         #[arg(long)]
         robot: String,
@@ -76,6 +81,39 @@ fn fmt_list(v: &[f64]) -> String {
         .map(|x| format!("{x:.6}"))
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+/// The geometric IK of an LWR-like arm (q3 = 0), the branch nearest to `from` (zeros when not
+/// given); an unreachable pose or one outside the limits is refused. A closed form takes no
+/// iterations: the report says 0.
+fn geometric_ik(
+    robot: &Robot,
+    solver: &LwrIk,
+    position: [f64; 3],
+    rotation: [f64; 9],
+    from: Option<&[f64]>,
+) -> Result<IkReport> {
+    let reference: [f64; 7] = match from {
+        Some(f) => {
+            robot.check_joints(f)?;
+            f.try_into().context("--from takes 7 joint values")?
+        }
+        None => [0.0; 7],
+    };
+    let p = Vector3::from(position);
+    let r = Matrix3::from_row_slice(&rotation);
+    let s = solver
+        .solve(&p, &r, &reference)
+        .with_context(|| format!("{}: geometric IK", robot.name()))?;
+    let pose = robot.fk(&s.joints)?;
+    Ok(IkReport {
+        joints: s.joints.to_vec(),
+        position_error_m: (pose.position - p).norm(),
+        converged: true,
+        iterations: 0,
+        rotation_error_rad: Some(rotation_log(&(r * pose.rotation.transpose())).norm()),
+        u: None,
+    })
 }
 
 pub fn run(c: Command) -> Result<()> {
@@ -146,18 +184,30 @@ pub fn run(c: Command) -> Result<()> {
                 })?),
                 None => None,
             };
-            let request = IkRequest {
-                position,
-                rotation,
-                from: from.as_deref(),
-                coupled,
+            let geometric = match (rotation, coupled) {
+                (Some(rot), false) => LwrIk::for_robot(&r).ok().map(|solver| (solver, rot)),
+                _ => None,
             };
-            let ik = report::ik_report(&r, &request)?;
+            let (ik, method) = match geometric {
+                Some((solver, rot)) => (
+                    geometric_ik(&r, &solver, position, rot, from.as_deref())?,
+                    "geometric (q3 = 0)",
+                ),
+                None => {
+                    let request = IkRequest {
+                        position,
+                        rotation,
+                        from: from.as_deref(),
+                        coupled,
+                    };
+                    (report::ik_report(&r, &request)?, "damped least squares")
+                }
+            };
             if json {
                 return print_json(&ik);
             }
             outln!(
-                "{name}: joints [{}] rad, position error {:.3e} m, {} after {} iterations",
+                "{name}: {method}: joints [{}] rad, position error {:.3e} m, {} after {} iterations",
                 fmt_list(&ik.joints),
                 ik.position_error_m,
                 if ik.converged {
