@@ -328,3 +328,137 @@ fn mycobot280_is_listed_with_table_3_and_its_ik_round_trips() {
         assert!((lo..=hi).contains(v));
     }
 }
+
+#[test]
+fn kuka_lwr4_and_the_dlr_hit_finger_join_the_list() {
+    let v = json(&["robot", "list", "--json"]);
+    let robots = v["robots"].as_array().expect("robots");
+    let lwr = robots.iter().find(|r| r["name"] == "kuka-lwr4").unwrap();
+    assert_eq!(lwr["joints"], 7);
+    assert!(lwr["coupling"].is_null());
+    let hi: Vec<f64> = lwr["limits"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| numbers(l)[1].to_degrees())
+        .collect();
+    for (got, want) in hi
+        .iter()
+        .zip([170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 170.0])
+    {
+        assert!((got - want).abs() < 1e-9, "{hi:?}");
+    }
+    let finger = robots
+        .iter()
+        .find(|r| r["name"] == "dlr-hit-finger")
+        .unwrap();
+    assert_eq!(finger["joints"], 4);
+    let span = numbers(&finger["coupling"]["span"]);
+    assert_eq!(span[2], span[3], "the distal joint follows the PIP 1:1");
+}
+
+#[test]
+fn lwr_fk_at_zero_is_the_stretched_arm() {
+    let v = json(&[
+        "robot",
+        "fk",
+        "--robot",
+        "kuka-lwr4",
+        "--joints",
+        "0,0,0,0,0,0,0",
+        "--json",
+    ]);
+    assert!(norm(&numbers(&v["position"]), &[0.0, 0.0, 1.1785]) < 1e-12);
+    let v = json(&[
+        "robot",
+        "fk",
+        "--robot",
+        "dlr-hit-finger",
+        "--joints",
+        "1",
+        "--coupled",
+        "--json",
+    ]);
+    let q = numbers(&v["joints"]);
+    assert_eq!(q[2], q[3]);
+    assert!((q[1] - 90f64.to_radians()).abs() < 1e-12);
+}
+
+fn fk_pose(joints: &str) -> (Vec<f64>, Vec<f64>) {
+    let v = json(&[
+        "robot",
+        "fk",
+        "--robot",
+        "kuka-lwr4",
+        "--joints",
+        joints,
+        "--json",
+    ]);
+    let rotation: Vec<f64> = v["rotation"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(numbers)
+        .collect();
+    (numbers(&v["position"]), rotation)
+}
+
+fn csv(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| format!("{x:e}"))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+#[test]
+fn lwr_ik_with_a_rotation_is_the_geometric_solution_with_q3_zero() {
+    let (p, r) = fk_pose("0.4,-0.6,0,1.1,0.3,-0.8,0.5");
+    let v = json(&[
+        "robot",
+        "ik",
+        "--robot",
+        "kuka-lwr4",
+        "--position",
+        &csv(&p),
+        "--rotation",
+        &csv(&r),
+        "--from",
+        "0.4,-0.6,0,1.1,0.3,-0.8,0.5",
+        "--json",
+    ]);
+    let q = numbers(&v["joints"]);
+    assert_eq!(q[2], 0.0);
+    assert_eq!(v["iterations"], 0);
+    assert!(v["position_error_m"].as_f64().unwrap() < 1e-9, "{v}");
+    assert!(v["rotation_error_rad"].as_f64().unwrap() < 1e-9, "{v}");
+    assert!(
+        norm(&q, &[0.4, -0.6, 0.0, 1.1, 0.3, -0.8, 0.5]) < 1e-9,
+        "{q:?}"
+    );
+    // Position only: damped least squares from --from (q3 free).
+    let v = json(&[
+        "robot",
+        "ik",
+        "--robot",
+        "kuka-lwr4",
+        "--position",
+        &csv(&p),
+        "--from",
+        "0.3,-0.5,0.1,1.0,0.2,-0.7,0.4",
+        "--json",
+    ]);
+    assert!(v["iterations"].as_u64().unwrap() > 0);
+    assert!(v["position_error_m"].as_f64().unwrap() < 1e-9, "{v}");
+    // Out of reach with a rotation: refused, naming the shell.
+    let err = fails(&[
+        "robot",
+        "ik",
+        "--robot",
+        "kuka-lwr4",
+        "--position",
+        "1.4,0,0.5",
+        "--rotation",
+        "1,0,0,0,-1,0,0,0,-1",
+    ]);
+    assert!(err.contains("reachable shell"), "{err}");
+}

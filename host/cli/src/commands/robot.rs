@@ -188,10 +188,10 @@ pub fn run(c: Command) -> Result<()> {
                 (Some(rot), false) => LwrIk::for_robot(&r).ok().map(|solver| (solver, rot)),
                 _ => None,
             };
-            let (ik, method) = match geometric {
+            let (ik, closed_form) = match geometric {
                 Some((solver, rot)) => (
                     geometric_ik(&r, &solver, position, rot, from.as_deref())?,
-                    "geometric (q3 = 0)",
+                    true,
                 ),
                 None => {
                     let request = IkRequest {
@@ -200,22 +200,29 @@ pub fn run(c: Command) -> Result<()> {
                         from: from.as_deref(),
                         coupled,
                     };
-                    (report::ik_report(&r, &request)?, "damped least squares")
+                    (report::ik_report(&r, &request)?, false)
                 }
             };
             if json {
                 return print_json(&ik);
             }
-            outln!(
-                "{name}: {method}: joints [{}] rad, position error {:.3e} m, {} after {} iterations",
-                fmt_list(&ik.joints),
-                ik.position_error_m,
-                if ik.converged {
+            let (method, how) = if closed_form {
+                ("geometric (q3 = 0)", "closed form".to_string())
+            } else {
+                let verdict = if ik.converged {
                     "converged"
                 } else {
                     "NOT converged (clamped to the limits)"
-                },
-                ik.iterations
+                };
+                (
+                    "damped least squares",
+                    format!("{verdict} after {} iterations", ik.iterations),
+                )
+            };
+            outln!(
+                "{name}: {method}: joints [{}] rad, position error {:.3e} m, {how}",
+                fmt_list(&ik.joints),
+                ik.position_error_m,
             );
             Ok(())
         }
