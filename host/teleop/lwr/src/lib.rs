@@ -6,3 +6,10 @@
 //! grasp from a grasp database.
 
 pub mod code;
+pub mod command;
+pub mod fri;
+pub mod hand;
+pub mod ik;
+pub mod mapping;
+pub mod robot_pc;
+pub mod t2cmd;
