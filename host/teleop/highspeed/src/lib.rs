@@ -5,8 +5,10 @@
 //! grasp type, an 80-byte UDP datagram per frame, and a 1 kHz PD controller on a simulated
 //! 10-DoF three-finger hand.
 
+pub mod controller;
 pub mod debounce;
 pub mod features;
 pub mod link;
+pub mod plant;
 pub mod points;
 pub mod tree;
