@@ -11,4 +11,5 @@ pub mod features;
 pub mod link;
 pub mod plant;
 pub mod points;
+pub mod timeline;
 pub mod tree;
