@@ -49,10 +49,10 @@ pub const ZETA: f64 = 0.85;
 /// 127, 26 ms: 122, 36 ms: 88, 18 ms: 177 rad/s); the wrist, absent from Table 3, gets the
 /// middle root's 25 ms.
 pub fn omega_n(joint: Joint) -> f64 {
-    match joint.paper_t10_ms() {
-        Some(t) if t == 18.0 => 177.0,
-        Some(t) if t == 26.0 => 122.0,
-        Some(t) if t == 36.0 => 88.0,
+    match joint {
+        Joint::LeftThumbRotation | Joint::RightThumbRotation => 177.0,
+        Joint::LeftThumbRoot | Joint::RightThumbRoot => 122.0,
+        Joint::LeftThumbTip | Joint::RightThumbTip => 88.0,
         _ => 127.0,
     }
 }
@@ -699,14 +699,14 @@ mod tests {
         let mut c = Controller::new(ControllerConfig::new(unfiltered).unwrap(), Time::ZERO);
         c.set_reference(spec.postures[1]).unwrap();
         let mut worst_raw: f64 = 0.0;
-        for k in 0..60 {
+        for (k, want) in clean.iter().enumerate() {
             if k == 10 {
                 hand.inject_glitch(Joint::MiddleRoot, 0.9);
             }
             let enc = hand.read();
             let out = c.tick(Time::from_millis(k as u64), &[], &enc);
             hand.step(out.torque);
-            worst_raw = worst_raw.max((hand.angles()[0] - clean[k]).abs());
+            worst_raw = worst_raw.max((hand.angles()[0] - want).abs());
         }
         assert!(worst_raw > 5.0 * worst, "{worst_raw} vs {worst}");
         // A jump that persists is believed after three rejections.

@@ -117,7 +117,7 @@ impl Calibration {
     pub fn from_open_hand(points: &HandPoints) -> Result<Self, FeatureError> {
         check_finite(points)?;
         let r0 = distance(points, Site::Middle);
-        if !(r0 >= f64::from(MIN_R0_PX)) {
+        if r0 < f64::from(MIN_R0_PX) {
             return Err(FeatureError::HandTooSmall { r0: r0 as f32 });
         }
         let theta_m = direction(points, Site::Middle)?;

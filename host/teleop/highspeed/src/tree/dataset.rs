@@ -111,10 +111,13 @@ impl Scene {
 /// white noise.
 #[derive(Debug, Clone)]
 pub struct OracleNoise {
-    /// Per point and axis: two (amplitude px, phase, joint weights per rad).
-    terms: [[[(f64, f64, [f64; JOINTS]); 2]; 2]; 6],
+    /// Per point and axis: two terms.
+    terms: [[[BiasTerm; 2]; 2]; 6],
     white_px: f64,
 }
+
+/// One sinusoid of the bias: amplitude (px), phase, weight of each joint angle (per rad).
+type BiasTerm = (f64, f64, [f64; JOINTS]);
 
 /// White noise of the oracle, px per coordinate.
 pub const WHITE_PX: f64 = 0.3;

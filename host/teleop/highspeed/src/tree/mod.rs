@@ -193,6 +193,7 @@ fn majority(counts: &[u32; 3]) -> GraspLabel {
 
 /// The best split of the samples `idx`: (feature, threshold, weighted child impurity).
 /// The fast path: one sort per feature and a running count sweep.
+#[allow(clippy::needless_range_loop)] // `f` is a column index into every row
 fn best_split(x: &[Features], y: &[GraspLabel], idx: &[usize]) -> Option<(u8, f32, f64)> {
     let n = idx.len() as u32;
     let total = counts_of(y, idx);
@@ -230,6 +231,7 @@ fn midpoint(a: f32, b: f32) -> f32 {
 
 /// The plain reference of [`best_split`]: every feature, every midpoint of distinct values,
 /// counted from scratch.
+#[allow(clippy::needless_range_loop)] // `f` is a column index into every row
 pub fn best_split_reference(
     x: &[Features],
     y: &[GraspLabel],
