@@ -289,7 +289,7 @@ mod tests {
             let c2 = Calibration::from_open_hand(&transform(&open, scale, angle, dx, dy)).unwrap();
             let f2 = c2.features(&transform(&bent, scale, angle, dx, dy)).unwrap();
             for i in 0..FEATURES {
-                prop_assert!((f[i] - f2[i]).abs() < 2e-4, "{} {:?} {:?}", i, f, f2);
+                prop_assert!((f[i] - f2[i]).abs() < 1e-5, "{} {:?} {:?}", i, f, f2);
             }
         }
 

@@ -2,7 +2,7 @@
 //! 1 + 3 + 36 and Fig. 15), without the debounce and with it, on the synthetic operator's
 //! ground-truth points plus CNN-like noise (`docs/teleop/highspeed.md` sections 6.4 and 7).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Result, bail};
 use inhand_plot::series::{Panel, Series, TimeSeries};
@@ -90,7 +90,7 @@ fn summary(r: &TimelineReport) -> Summary {
     }
 }
 
-fn plot(r: &TimelineReport, path: &PathBuf) -> Result<()> {
+fn plot(r: &TimelineReport, path: &Path) -> Result<()> {
     let series = |name: &str, v: &[f64]| Series {
         name: name.into(),
         points: v.iter().enumerate().map(|(k, y)| (k as f64, *y)).collect(),

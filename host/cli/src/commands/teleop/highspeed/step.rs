@@ -2,7 +2,7 @@
 //! the 1 kHz PD controller, the time to stay within +-10 % against the paper's Table 3, and the
 //! Fig. 14 plot with the band (`docs/teleop/highspeed.md` sections 6 and 7).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Result, bail};
 use inhand_plot::series::{Panel, Series, TimeSeries};
@@ -53,7 +53,7 @@ struct Report {
     joints: Vec<Row>,
 }
 
-fn plot(responses: &[StepResponse], path: &PathBuf) -> Result<()> {
+fn plot(responses: &[StepResponse], path: &Path) -> Result<()> {
     let t = |k: usize| k as f64 * PERIOD_S * 1e3;
     let line = |name: &str, v: f64, n: usize| Series {
         name: name.into(),
