@@ -26,7 +26,9 @@ use crate::controller::{
 };
 use crate::debounce::{Debounce, DebounceConfig, DebounceError};
 use crate::features::{FeatureError, PolarFeatures};
-use crate::link::{Flags, NetworkPath, NetworkSpec, Outgoing, PathError, Sender};
+use crate::link::{
+    Flags, NetworkPath, NetworkSpec, Outgoing, PathError, PathStats, ReceiverStats, Sender,
+};
 use crate::plant::{HandPlant, JOINTS, Joint, PlantConfig, PlantError};
 use crate::points::{GraspLabel, HandPoints};
 use crate::tree::Cart;
@@ -255,6 +257,9 @@ pub struct TimelineReport {
     pub cross_class_raw: usize,
     pub cross_class_decided: usize,
     pub decided_changes: usize,
+    /// The controller's link counters and the network's.
+    pub receiver: ReceiverStats,
+    pub network: PathStats,
     /// Per frame: human closure (0-1), the slowest joint's progress (0-1), raw, decided and
     /// controller labels (255 = none).
     pub human: Vec<f64>,
@@ -343,6 +348,8 @@ pub fn run(
             .windows(2)
             .filter(|w| w[0].decided != w[1].decided)
             .count(),
+        receiver: teleop.controller().stats().link,
+        network: teleop.path().stats(),
         human: frames.iter().map(|(s, _)| *s).collect(),
         robot,
         raw: records.iter().map(|r| label_number(r.raw)).collect(),
@@ -393,5 +400,43 @@ mod tests {
         assert!(b.cross_class_raw > 0);
         assert_eq!(b.cross_class_decided, 0);
         assert_eq!(b.decided_changes, 2, "{:?}", b.decided);
+    }
+
+    /// The whole chain over a faulty network: the decision still reaches the controller, a
+    /// few frames late at most, and nothing but the grasp and the open hand is ever applied.
+    #[test]
+    fn survives_loss_reordering_duplication_and_corruption() {
+        let plant = PlantConfig::default();
+        let cs = ControllerSpec::for_plant(&plant);
+        let clean = go(10);
+        let spec = TimelineSpec {
+            network: NetworkSpec {
+                loss: 0.1,
+                reorder: 0.05,
+                duplicate: 0.05,
+                corrupt: 0.05,
+                seed: 4,
+                ..NetworkSpec::paper()
+            },
+            ..TimelineSpec::paper(10)
+        };
+        let r = run(&spec, &shipped(), plant, cs).unwrap();
+        let late = r.control_ms.unwrap() - clean.control_ms.unwrap();
+        assert!((0.0..=5.0).contains(&late), "{late}");
+        assert!(r.in_band_ms.unwrap() < 150.0);
+        assert!(
+            r.controller.iter().all(|l| [0, 1, 255].contains(l)),
+            "{:?}",
+            r.controller
+        );
+        let (f, l) = (r.network.faults, r.receiver);
+        assert!(
+            f.lost > 10 && f.duplicated > 5 && f.corrupted > 5 && f.reordered > 5,
+            "{f:?}"
+        );
+        assert!(
+            l.duplicate > 0 && l.stale > 0 && l.bad_crc + l.malformed + l.bad_magic > 5,
+            "{l:?}"
+        );
     }
 }
