@@ -41,7 +41,7 @@ impl Gains {
     }
 }
 
-/// The damping ratio of every joint's loop (the spec's default).
+/// The damping ratio of every joint's loop (*assumption*: well damped, a small overshoot).
 pub const ZETA: f64 = 0.85;
 
 /// The natural frequency of each joint's loop, rad/s: those of a linear second-order loop with

@@ -119,7 +119,8 @@ pub const VELOCITY_MAX: f64 = 1.875 * std::f64::consts::PI / 0.1;
 impl JointParams {
     /// The default parameters of a joint (*assumption*: the paper gives none; inertias are
     /// those of small geared motors seen at the joint, the torque limits leave a 0.8 rad step
-    /// unsaturated, the limits are the spec's finger, rotation and wrist ranges).
+    /// unsaturated, the limits are ranges for finger, rotation and wrist joints of a hand of this
+    /// kind).
     pub fn default_for(joint: Joint) -> JointParams {
         let (inertia, damping, torque_max, lower, upper) = match joint {
             Joint::MiddleRoot | Joint::LeftThumbRoot | Joint::RightThumbRoot => {
