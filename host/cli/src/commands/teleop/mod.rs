@@ -5,6 +5,7 @@
 pub mod calibrate;
 pub mod go1;
 pub mod lwr;
+pub mod highspeed;
 pub mod metrics;
 pub mod run;
 pub mod synth;
@@ -28,6 +29,10 @@ pub enum Command {
     /// 4+ and DLR/HIT Hand II).
     #[command(subcommand)]
     Lwr(lwr::LwrCommand),
+    /// The 1 kHz high-speed hand pipeline (1000 fps camera -> CNN and ROI tracking -> polar
+    /// features -> decision tree -> UDP -> PD controller -> 10-DoF hand).
+    #[command(subcommand)]
+    Highspeed(highspeed::HighspeedCommand),
 }
 
 /// `inhand teleop uhand ...`.
@@ -95,5 +100,6 @@ pub fn run(c: Command) -> Result<()> {
         },
         Command::Go1(g) => go1::run(g),
         Command::Lwr(l) => lwr::run(l),
+        Command::Highspeed(h) => highspeed::run(h),
     }
 }
