@@ -82,7 +82,7 @@ pub struct CommandSettings {
 
 fn frames(field: &'static str, seconds: f64, rate: f64) -> Result<u32, CommandError> {
     let n = (seconds * rate).round();
-    if !(seconds.is_finite() && seconds > 0.0) || !(1.0..=1e6).contains(&n) {
+    if !(seconds.is_finite() && seconds > 0.0 && (1.0..=1e6).contains(&n)) {
         return Err(CommandError::Setting {
             field,
             value: seconds,

@@ -443,9 +443,9 @@ impl LwrPlant {
         let n = (dt / 1e-3).ceil().max(1.0);
         let h = dt / n;
         for _ in 0..n as u64 {
-            for j in 0..7 {
-                let v = ((setpoint[j] - self.q[j]) / self.tau).clamp(-self.vmax[j], self.vmax[j]);
-                self.q[j] += v * h;
+            for ((q, set), vmax) in self.q.iter_mut().zip(setpoint).zip(&self.vmax) {
+                let v = ((set - *q) / self.tau).clamp(-vmax, *vmax);
+                *q += v * h;
             }
         }
     }
@@ -539,7 +539,7 @@ impl FriRobot {
         }
     }
 
-    fn to_monitor(&mut self) {
+    fn enter_monitor(&mut self) {
         self.state = FriState::Monitor;
         self.setpoint = *self.plant.joints();
     }
@@ -569,11 +569,11 @@ impl FriRobot {
                             if too_fast {
                                 self.stats.velocity_faults += 1;
                                 self.velocity_fault = true;
-                                self.to_monitor();
+                                self.enter_monitor();
                             } else if cmd.arm {
                                 self.setpoint = cmd.joints;
                             } else {
-                                self.to_monitor();
+                                self.enter_monitor();
                             }
                         }
                         FriState::Monitor => {
@@ -595,7 +595,7 @@ impl FriRobot {
         self.quality = self.grade();
         if self.state == FriState::Command && self.quality < Quality::Good {
             self.stats.quality_drops += 1;
-            self.to_monitor();
+            self.enter_monitor();
         }
         let dt = self
             .last_cycle

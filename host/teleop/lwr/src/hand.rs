@@ -475,9 +475,9 @@ impl Hand {
         let c = self.settings.config;
         let h = c.step_s;
         let before = self.q;
-        for i in 0..HAND_JOINTS {
+        for (i, target) in qd.iter().enumerate() {
             let limit = c.torque_limits[i % 3];
-            let tau = (c.stiffness * (qd[i] - self.q[i]) - self.settings.damping * self.v[i])
+            let tau = (c.stiffness * (target - self.q[i]) - self.settings.damping * self.v[i])
                 .clamp(-limit, limit);
             self.tau[i] = tau;
             // Semi-implicit Euler.

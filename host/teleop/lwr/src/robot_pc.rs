@@ -490,7 +490,7 @@ impl ScriptedOperator {
     }
 
     /// The next frame's command, or `None` at the end.
-    pub fn next(&mut self) -> Option<CameraCommand> {
+    pub fn next_command(&mut self) -> Option<CameraCommand> {
         if self.frame >= script::END {
             return None;
         }
@@ -539,7 +539,7 @@ pub fn run_scripted<O: DatagramOut>(
     while !done {
         let now = Time::from_nanos(t);
         if t as f64 >= next_frame as f64 * frame_ns {
-            match op.next() {
+            match op.next_command() {
                 Some(c) => {
                     last_grasp = c.grasp.or(last_grasp);
                     sender.send(now, c)?;
@@ -612,8 +612,7 @@ mod tests {
         let held = run
             .outputs
             .iter()
-            .filter(|o| o.phase == Some(Phase::Hold))
-            .next_back()
+            .rfind(|o| o.phase == Some(Phase::Hold))
             .unwrap();
         assert!(held.hand.contacts.iter().filter(|c| **c).count() >= 4);
         let last = run.outputs.last().unwrap();
