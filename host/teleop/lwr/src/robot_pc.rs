@@ -651,4 +651,49 @@ mod tests {
         let t = run.tracking.unwrap();
         assert!(t.rms_m <= 0.01, "{t:?}");
     }
+
+    #[test]
+    fn a_silent_camera_link_stops_the_arm_mid_reach_and_a_fresh_datagram_resumes() {
+        let mut pc = RobotPc::new(RobotPcConfig::default(), Time::ZERO).unwrap();
+        let mut sender = crate::t2cmd::T2Sender::new(plain(pc.t2_addr()).unwrap());
+        let mut op = ScriptedOperator::new(GraspType::Power, 0.2).unwrap();
+        let frame_ns = 1e9 / 30.0;
+        let (mut t, mut frame) = (0u64, 0u64);
+        // Silent from the middle of the wrist move for 1 s, then the script goes on.
+        let silent = (script::MOVE_FROM + 40)..(script::MOVE_FROM + 70);
+        let mut joints_at = Vec::new();
+        while frame < script::MOVE_TO + 20 {
+            let now = Time::from_nanos(t);
+            let mut expect = 0;
+            if t as f64 >= frame as f64 * frame_ns {
+                let c = op.next_command().unwrap();
+                if !silent.contains(&frame) {
+                    sender.send(now, c).unwrap();
+                    expect = 1;
+                }
+                frame += 1;
+            }
+            let o = pc.tick(now, expect).unwrap();
+            joints_at.push((t, o.joints));
+            t += 5_000_000;
+        }
+        assert_eq!(pc.stats().stops, 1, "{:?}", pc.stats());
+        assert_eq!(pc.t2_stats().stops, 1);
+        // From 0.3 s into the silence to its end the arm stands still.
+        let from = (silent.start as f64 * frame_ns) as u64 + 300_000_000;
+        let to = (silent.end as f64 * frame_ns) as u64;
+        let still: Vec<&[f64; 7]> = joints_at
+            .iter()
+            .filter(|(t, _)| (from..to).contains(t))
+            .map(|(_, q)| q)
+            .collect();
+        for q in &still {
+            for (a, b) in q.iter().zip(still[0]) {
+                assert!((a - b).abs() < 1e-6, "moved during the stop");
+            }
+        }
+        // After the silence the arm moves again.
+        let last = joints_at.last().unwrap().1;
+        assert!(last.iter().zip(still[0]).any(|(a, b)| (a - b).abs() > 1e-3));
+    }
 }
