@@ -371,13 +371,6 @@ fn fk_pose(joints: &str) -> (Vec<f64>, Vec<f64>) {
     (numbers(&v["position"]), rotation)
 }
 
-fn csv(v: &[f64]) -> String {
-    v.iter()
-        .map(|x| format!("{x:e}"))
-        .collect::<Vec<_>>()
-        .join(",")
-}
-
 #[test]
 fn lwr_ik_with_a_rotation_is_the_geometric_solution_with_q3_zero() {
     let (p, r) = fk_pose("0.4,-0.6,0,1.1,0.3,-0.8,0.5");
