@@ -64,6 +64,26 @@ pub struct Accelerator {
     pc: ProgramControl,
     cycle: u64,
     kernel: Kernel,
+    stepping: Stepping,
+}
+
+/// How the cycle loop advances through the cycles in which only the convolution unit works.
+/// Both give the same cycles, activity and outputs (the tests compare them on random
+/// configurations, streams and images); a run with a per-cycle [`Observer`] always steps cycle
+/// by cycle, as the probes need every cycle.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Stepping {
+    /// Every cycle through the whole loop of this module's list: the reference.
+    PerCycle,
+    /// Quiet spans: while a convolution pass runs, neither ends nor starts anything, the
+    /// pooling and upsampling units idle and the link only counts down its slot, the loop
+    /// ticks the convolution unit and its two banks alone ([`ConvUnit::span`]), and then
+    /// advances the link by the span at once ([`McuLink::skip`]); while program control waits
+    /// for a record that is still on its way between two slot ends, the whole span is one
+    /// step. Program control, weight registers and events do nothing in such cycles (a span
+    /// ends the cycle before any of them acts).
+    #[default]
+    Spans,
 }
 
 impl Accelerator {
@@ -115,6 +135,7 @@ impl Accelerator {
             banks,
             cycle: 0,
             kernel,
+            stepping: Stepping::default(),
             hw,
         })
     }
@@ -127,6 +148,17 @@ impl Accelerator {
     /// The form the inner operations are computed in.
     pub fn kernel(&self) -> Kernel {
         self.kernel
+    }
+
+    /// The same accelerator stepping through its cycles as `stepping` says.
+    pub fn with_stepping(mut self, stepping: Stepping) -> Self {
+        self.stepping = stepping;
+        self
+    }
+
+    /// How the cycle loop advances.
+    pub fn stepping(&self) -> Stepping {
+        self.stepping
     }
 
     /// Image shape the camera banks hold.
@@ -278,6 +310,23 @@ impl Accelerator {
         let mut conv_reads = 0u64;
         let mut conv_writes = 0u64;
         while !self.pc.done() {
+            if !O::CYCLES && self.stepping == Stepping::Spans && layer_live {
+                if !stalling {
+                    let n = self.quiet_cycles();
+                    if n > 0 {
+                        self.quiet_span(n, &mut dsp_ops, &mut conv_reads, &mut conv_writes);
+                        continue;
+                    }
+                } else {
+                    let n = self.stall_quiet_cycles();
+                    if n > 0 {
+                        self.link.skip(n);
+                        self.cycle += n;
+                        stall_cycles += n;
+                        continue;
+                    }
+                }
+            }
             let cycle = self.cycle;
             // 1. Registered status.
             let pc_in = PcIn {
@@ -462,6 +511,77 @@ impl Accelerator {
         }
         stats.cycles = self.cycle;
         Ok(Simulation { stats, outputs })
+    }
+
+    /// Cycles from now in which only the convolution unit acts ([`Stepping::Spans`]): a pass
+    /// runs and does not end, no other unit works or starts, and the link neither starts a
+    /// record nor ends a slot. 0 when this cycle is not one of them.
+    #[inline(always)]
+    fn quiet_cycles(&self) -> u64 {
+        if !self.pc.in_pass() || self.pool.busy() || self.up.busy() {
+            return 0;
+        }
+        let accept = !self.weights.shadow_full();
+        self.conv.quiet_cycles().min(self.link.quiet_cycles(accept))
+    }
+
+    /// Cycles from now of a wait that goes on ([`Stepping::Spans`]): program control waits
+    /// for the shadow register, every datapath unit idles, and the link is sending a record
+    /// without ending a slot. 0 when this cycle is not one of them (a wait with nothing on the
+    /// link takes the per-cycle loop, whose check refuses it).
+    #[inline(always)]
+    fn stall_quiet_cycles(&self) -> u64 {
+        let idle = !self.conv.busy() && !self.pool.busy() && !self.up.busy();
+        if !self.pc.waiting() || !idle || self.weights.shadow_full() || !self.link.busy() {
+            return 0;
+        }
+        self.link.quiet_cycles(true)
+    }
+
+    /// `n` quiet cycles ([`Self::quiet_cycles`]): the convolution unit and its banks tick,
+    /// the link counts its slot down by `n`; the unit's counters go to the layer's.
+    #[inline(always)]
+    fn quiet_span(
+        &mut self,
+        n: u64,
+        dsp_ops: &mut u64,
+        conv_reads: &mut u64,
+        conv_writes: &mut u64,
+    ) {
+        let (source, dest) = (self.conv.source(), self.conv.dest());
+        let end = self.cycle + n;
+        if source != dest {
+            let (lo, hi) = self.banks.split_at_mut(source.max(dest));
+            let (src, dst) = if source < dest {
+                (&mut lo[source], &mut hi[0])
+            } else {
+                (&mut hi[0], &mut lo[dest])
+            };
+            if let Some(act) = self.conv.span(n, self.weights.active(), src, dst) {
+                *dsp_ops += act.dsp_ops;
+                *conv_reads += act.reads;
+                *conv_writes += act.writes;
+                self.link.skip(n);
+                self.cycle = end;
+                return;
+            }
+        }
+        for cycle in self.cycle..end {
+            let conv = self.conv.tick(
+                cycle,
+                ConvIn {
+                    start: None,
+                    bus: self.banks[source].dout(),
+                    weights: self.weights.active(),
+                },
+            );
+            dispatch_one(&mut self.banks, cycle, &conv.read, &conv.write);
+            *conv_reads += plane_count(conv.read.planes) as u64;
+            *conv_writes += plane_count(conv.write.planes) as u64;
+            *dsp_ops += conv.dsp_ops as u64;
+        }
+        self.link.skip(n);
+        self.cycle = end;
     }
 
     /// A stall cycle: the record waited for must be on its way.

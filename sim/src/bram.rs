@@ -229,9 +229,9 @@ impl BramBank {
             return Err(self.refuse(format!("cannot read {n} B of {planes} planes")));
         }
         let mut out = vec![0; planes * n];
-        for (a, cell) in self.mem[..n].iter().enumerate() {
-            for (p, &v) in cell[..planes].iter().enumerate() {
-                out[p * n + a] = v;
+        for (p, plane) in out.chunks_exact_mut(n.max(1)).take(planes).enumerate() {
+            for (o, cell) in plane.iter_mut().zip(&self.mem[..n]) {
+                *o = cell[p];
             }
         }
         Ok(out)
@@ -247,6 +247,53 @@ impl BramBank {
             cell[p] = v;
         }
         Ok(())
+    }
+
+    /// Mask of the planes the bank has.
+    #[inline]
+    pub fn plane_mask(&self) -> u16 {
+        self.all_planes
+    }
+
+    /// Read buses (planes one cycle may read).
+    #[inline]
+    pub fn read_buses(&self) -> u32 {
+        self.read_buses
+    }
+
+    /// Addresses of a plane.
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.mem.len()
+    }
+
+    /// Whether the planes have no address (never, for a bank of an accelerator).
+    pub fn is_empty(&self) -> bool {
+        self.mem.is_empty()
+    }
+
+    /// Every address's cells, for a unit's span of cycles ([`crate::conv::ConvUnit::span`])
+    /// that reads them directly; the span checks its addresses against [`Self::len`] first.
+    #[inline]
+    pub(crate) fn cells(&self) -> &[[u8; MAX_PLANES]] {
+        &self.mem
+    }
+
+    /// The cells to write directly in a span of cycles (see [`Self::cells`]).
+    #[inline]
+    pub(crate) fn cells_mut(&mut self) -> &mut [[u8; MAX_PLANES]] {
+        &mut self.mem
+    }
+
+    /// What a read of `planes` at `addr` latches into `dout` (a span's last read).
+    #[inline]
+    pub(crate) fn latch(&mut self, addr: u32, planes: u16) {
+        merge(
+            self.kernel,
+            &mut self.dout,
+            &self.mem[addr as usize],
+            planes,
+        );
     }
 
     /// One clock edge: latch the reads into `dout`, perform the write. `reads` and `writes`

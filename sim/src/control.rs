@@ -133,6 +133,19 @@ impl ProgramControl {
         self.state
     }
 
+    /// A convolution pass runs (the state in which [`Self::tick`] only reports where it is
+    /// until the unit's last cycle).
+    #[inline]
+    pub fn in_pass(&self) -> bool {
+        matches!(self.state, PcState::Conv { .. })
+    }
+
+    /// Waiting for the shadow register before a pass.
+    #[inline]
+    pub fn waiting(&self) -> bool {
+        matches!(self.state, PcState::WaitShadow { .. })
+    }
+
     #[inline]
     pub fn done(&self) -> bool {
         self.state == PcState::Done

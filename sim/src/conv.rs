@@ -37,7 +37,7 @@
 //! partial sums are eight i32 lanes wide (the vector's multiply-add-pair lanes) and reduced
 //! to one value when the item enters the ring.
 
-use crate::bram::{ReadReq, WriteReq};
+use crate::bram::{BramBank, ReadReq, WriteReq, plane_count};
 use crate::config::{MAX_PLANES, PipelineStages};
 use crate::error::{Result, SimError};
 use crate::kernel::Kernel;
@@ -85,6 +85,16 @@ pub struct ConvOut {
     pub dsp_ops: u32,
     /// An item sits in the multiply stage's first cycle (the DSP valid signal).
     pub dsp_valid: bool,
+}
+
+/// Activity of a [`ConvUnit::span`]: what its cycles' requests would have counted.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SpanActivity {
+    pub dsp_ops: u64,
+    /// Plane reads (a read of `cin` planes counts `cin`).
+    pub reads: u64,
+    /// Plane writes.
+    pub writes: u64,
 }
 
 #[derive(Clone, Copy, Debug, Default)]
@@ -225,10 +235,27 @@ impl ConvUnit {
         self.busy && self.t + 1 == self.pass_cycles
     }
 
+    /// Cycles from now before the pass's last cycle (0 when idle or in it): those in which
+    /// [`Self::last`] stays false.
+    #[inline]
+    pub fn quiet_cycles(&self) -> u64 {
+        if self.busy {
+            (self.pass_cycles - self.t - 1) as u64
+        } else {
+            0
+        }
+    }
+
     /// Bank the unit reads.
     #[inline]
     pub fn source(&self) -> usize {
         self.pass.source_bank as usize
+    }
+
+    /// Bank the unit writes.
+    #[inline]
+    pub fn dest(&self) -> usize {
+        self.pass.dest_bank as usize
     }
 
     /// Layer of the current or last pass.
@@ -368,6 +395,113 @@ impl ConvUnit {
             self.end(cycle);
         }
         out
+    }
+
+    /// `n` quiet cycles at once ([`Self::quiet_cycles`] at least `n`, no start), reading the
+    /// source bank `src` and writing the destination bank `dst` directly: the same state
+    /// changes, bank contents and read-data register as `n` calls of [`Self::tick`] with each
+    /// request handed to its bank. The two banks differ (a pass never writes the bank it reads).
+    /// Returns `None`, with nothing done, when the pass's addresses or planes are not all
+    /// inside the banks (the per-cycle ticks then refuse the first bad request as the banks'
+    /// port checks do).
+    ///
+    /// Per cycle this is [`Self::tick`] without the request values: the read data is the
+    /// cell of the last read (its other planes are masked off by the lanes anyway), the
+    /// write stores the feature's byte, and the activity is counted, not returned.
+    #[inline(always)]
+    pub fn span(
+        &mut self,
+        n: u64,
+        weights: &ActiveWeights,
+        src: &mut BramBank,
+        dst: &mut BramBank,
+    ) -> Option<SpanActivity> {
+        let (h, w) = (self.pass.height, self.pass.width);
+        let plane = h as usize * w as usize;
+        let feature = self.pass.feature as usize;
+        let inside = plane <= src.len()
+            && plane <= dst.len()
+            && self.read_planes & !src.plane_mask() == 0
+            && plane_count(self.read_planes) <= src.read_buses()
+            && (1u16 << feature) & !dst.plane_mask() == 0;
+        if !inside || n >= self.quiet_cycles() + 1 {
+            return None;
+        }
+        let mut act = SpanActivity::default();
+        let mut bus = *src.dout();
+        let mut last_read = None;
+        let (cells, out) = (src.cells(), dst.cells_mut());
+        let mut mask = [0u8; MAX_PLANES];
+        for (m, &l) in mask.iter_mut().zip(&self.lane_mask) {
+            *m = l as u8;
+        }
+        let wt = weights;
+        for _ in 0..n {
+            let t = self.t as usize;
+            let slot = t % RING;
+            if self.t < self.stream_cycles {
+                let (r, k) = (self.row, self.k);
+                if k == 0 {
+                    if r == 0 {
+                        self.lines.reset();
+                    }
+                    self.ring[slot].valid = false;
+                } else {
+                    let e = k - 1;
+                    let mut pixels = [0i16; LANE_SLOTS];
+                    if r < h && e.wrapping_sub(1) < w {
+                        for ((px, &b), &m) in pixels.iter_mut().zip(&bus).zip(&mask) {
+                            *px = (b & m) as i16;
+                        }
+                    }
+                    let col = self.lines.entry(e as usize, pixels);
+                    let window = window_sum(self.kernel, &mut self.part, col, &wt.cols);
+                    if r >= 1 && e >= 2 {
+                        self.ring[slot] = Item {
+                            acc: window,
+                            addr: (r - 1) * w + (e - 2),
+                            valid: true,
+                        };
+                        act.dsp_ops += self.dsps as u64;
+                    } else {
+                        self.ring[slot].valid = false;
+                    }
+                }
+                if r < h && k.wrapping_sub(1) < w {
+                    let addr = r * w + k - 1;
+                    bus = cells[addr as usize];
+                    last_read = Some(addr);
+                    act.reads += 1;
+                }
+                self.k += 1;
+                if self.k == w + 3 {
+                    self.k = 0;
+                    self.row += 1;
+                }
+            } else {
+                self.ring[slot].valid = false;
+            }
+            let at = |o: usize| t.wrapping_sub(o) % RING;
+            let bias = &mut self.ring[at(self.off.bias)].acc;
+            *bias = bias.wrapping_add(wt.bias_term);
+            let round = &mut self.ring[at(self.off.round)].acc;
+            *round = round.wrapping_add(wt.round);
+            self.ring[at(self.off.shift)].acc >>= wt.out_shift;
+            let sat = &mut self.ring[at(self.off.saturate)].acc;
+            *sat = (*sat).clamp(self.clamp.0, self.clamp.1);
+            let done = &mut self.ring[at(self.off.write)];
+            if done.valid {
+                out[done.addr as usize][feature] = done.acc as u8;
+                done.valid = false;
+                act.writes += 1;
+            }
+            self.t += 1;
+        }
+        if let Some(addr) = last_read {
+            src.latch(addr, self.read_planes);
+        }
+        act.reads *= plane_count(self.read_planes) as u64;
+        Some(act)
     }
 
     /// The pass's last edge: the pipeline must have drained.

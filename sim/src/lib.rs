@@ -59,7 +59,7 @@ pub mod trace;
 pub mod vcd_out;
 pub mod weights;
 
-pub use accel::{Accelerator, Simulation};
+pub use accel::{Accelerator, Simulation, Stepping};
 pub use config::HwConfig;
 pub use error::{Result, SimError};
 pub use estimate::{estimate, estimate_stats};

@@ -165,6 +165,31 @@ impl McuLink {
         }
     }
 
+    /// Cycles from now in which a tick with `accept` would output nothing: a slot counting
+    /// down before its last cycle, or an idle link that may not or need not start a record
+    /// (`u64::MAX`: it waits for `accept`).
+    #[inline]
+    pub fn quiet_cycles(&self, accept: bool) -> u64 {
+        match self.state {
+            LinkState::Idle if accept && self.remaining() > 0 => 0,
+            LinkState::Idle => u64::MAX,
+            LinkState::Slot { left, .. } => (left - 1) as u64,
+        }
+    }
+
+    /// `n` quiet ticks at once ([`Self::quiet_cycles`] at least `n`): what `n` ticks without
+    /// output would do, a slot counted down by `n`.
+    #[inline]
+    pub fn skip(&mut self, n: u64) {
+        if let LinkState::Slot { left, .. } = &mut self.state {
+            assert!(
+                n < *left as u64,
+                "skipping {n} link cycles of a slot with {left} left"
+            );
+            *left -= n as u32;
+        }
+    }
+
     /// One clock edge, the bytes coming from `feed`.
     #[inline(always)]
     pub fn tick<F: LinkFeed + ?Sized>(&mut self, input: LinkIn, feed: &mut F) -> LinkOut {
