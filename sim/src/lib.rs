@@ -12,6 +12,8 @@
 //! - [`Stats`] (activity counters) -> [`Report`] (cycles, ms, GOPS, energy, MCU estimate).
 //! - [`estimate()`]: the event-level model, closed-form per pass and record, equal in cycles
 //!   to the simulation.
+//! - [`explore`]: design-space sweeps of the estimator over a grid of hardware fields, with
+//!   the built-in Artix-7 parts and the Pareto fronts of `inhand explore`.
 //! - [`Kernel`]: the plain or vector form of the inner operations
 //!   ([`Accelerator::with_kernel`]); all forms give the same results.
 //! - [`vcd_out::VcdObserver`] and [`trace::TraceObserver`]: waveforms and Chrome traces.
@@ -46,6 +48,7 @@ pub mod conv;
 pub mod energy;
 pub mod error;
 pub mod estimate;
+pub mod explore;
 pub mod kernel;
 pub mod linebuf;
 pub mod link;

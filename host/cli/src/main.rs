@@ -34,6 +34,8 @@ enum Command {
     Simulate(commands::simulate::Args),
     /// The per-layer latency, GOPS and energy table from the event-level model.
     Estimate(commands::estimate::Args),
+    /// Sweep the event-level model over a grid of hardware fields: CSV, Pareto fronts, plot.
+    Explore(commands::explore::Args),
     /// Render a synthetic finger-camera dataset (images + exact masks).
     Dataset(commands::dataset::Args),
     /// Pixel accuracy, IoU and Dice of float weights or a package on a labelled folder.
@@ -66,6 +68,7 @@ fn main() -> ExitCode {
         Command::Validate(a) => commands::validate::run(a),
         Command::Simulate(a) => commands::simulate::run(a),
         Command::Estimate(a) => commands::estimate::run(a),
+        Command::Explore(a) => commands::explore::run(a),
         Command::Dataset(a) => commands::dataset::run(a),
         Command::Evaluate(a) => commands::evaluate::run(a),
         Command::Train(a) => commands::train::run(a),

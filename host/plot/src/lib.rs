@@ -2,7 +2,8 @@
 //! and text style ([`text`]) that every figure of the project uses, and the picture behind
 //! `inhand estimate --plot FILE.svg|FILE.png`, a timeline of one inference (Fast Reactive
 //! Grasping section III-C, Table I's layers). [`series`] holds the generic figures of the
-//! teleoperation pipelines (time series in panels, histograms). May depend on `quant` (atomic writes) and `sim`
+//! teleoperation pipelines (time series in panels, histograms); [`beside`] puts two figures
+//! side by side. May depend on `quant` (atomic writes) and `sim`
 //! (the estimator's report); library crates that draw (the scenarios' figures, the
 //! teleoperation pipelines) depend on it.
 //!
@@ -26,6 +27,7 @@
 //! that places the glyphs itself. The file is rendered in memory and then written atomically:
 //! a failed plot never leaves a partial file.
 
+pub mod beside;
 pub mod series;
 
 use std::path::{Path, PathBuf};

@@ -3,6 +3,7 @@
 pub mod dataset;
 pub mod estimate;
 pub mod evaluate;
+pub mod explore;
 pub mod flash;
 pub mod infer;
 pub mod package;
