@@ -424,7 +424,7 @@ impl ConvUnit {
             && self.read_planes & !src.plane_mask() == 0
             && plane_count(self.read_planes) <= src.read_buses()
             && (1u16 << feature) & !dst.plane_mask() == 0;
-        if !inside || n >= self.quiet_cycles() + 1 {
+        if !inside || n > self.quiet_cycles() {
             return None;
         }
         let mut act = SpanActivity::default();
