@@ -38,7 +38,9 @@
 //! println!("{}", report.to_json()); // `--json`; `run.outputs` are the layers for `--dump-dir`
 //! # Ok(()) }
 //! ```
-//! Batches: [`simulate_batch`] runs one accelerator per rayon worker.
+//! Batches: [`simulate_batch`] runs one accelerator per rayon worker. [`Stepping`] says how the
+//! cycle loop advances: in quiet spans (the default) or cycle by cycle (the reference, and
+//! always when an observer takes per-cycle probes).
 
 pub mod accel;
 pub mod bram;
