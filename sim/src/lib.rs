@@ -12,6 +12,8 @@
 //! - [`Stats`] (activity counters) -> [`Report`] (cycles, ms, GOPS, energy, MCU estimate).
 //! - [`estimate()`]: the event-level model, closed-form per pass and record, equal in cycles
 //!   to the simulation.
+//! - [`explore`]: design-space sweeps of the estimator over a grid of hardware fields, with
+//!   the built-in Artix-7 parts and the Pareto fronts of `inhand explore`.
 //! - [`Kernel`]: the plain or vector form of the inner operations
 //!   ([`Accelerator::with_kernel`]); all forms give the same results.
 //! - [`vcd_out::VcdObserver`] and [`trace::TraceObserver`]: waveforms and Chrome traces.
@@ -36,7 +38,9 @@
 //! println!("{}", report.to_json()); // `--json`; `run.outputs` are the layers for `--dump-dir`
 //! # Ok(()) }
 //! ```
-//! Batches: [`simulate_batch`] runs one accelerator per rayon worker.
+//! Batches: [`simulate_batch`] runs one accelerator per rayon worker. [`Stepping`] says how the
+//! cycle loop advances: in quiet spans (the default) or cycle by cycle (the reference, and
+//! always when an observer takes per-cycle probes).
 
 pub mod accel;
 pub mod bram;
@@ -46,6 +50,7 @@ pub mod conv;
 pub mod energy;
 pub mod error;
 pub mod estimate;
+pub mod explore;
 pub mod kernel;
 pub mod linebuf;
 pub mod link;
@@ -59,7 +64,7 @@ pub mod trace;
 pub mod vcd_out;
 pub mod weights;
 
-pub use accel::{Accelerator, Simulation};
+pub use accel::{Accelerator, Simulation, Stepping};
 pub use config::HwConfig;
 pub use error::{Result, SimError};
 pub use estimate::{estimate, estimate_stats};
