@@ -271,7 +271,7 @@ pub(crate) enum Shape {
 }
 
 impl Shape {
-    fn of(g: Gesture) -> Shape {
+    pub(crate) fn of(g: Gesture) -> Shape {
         match g {
             Gesture::Fist => Shape::Fist,
             Gesture::Palm => Shape::Palm,

@@ -15,6 +15,12 @@ pub trait WindowClassifier {
     fn classify(&self, window: &[f32]) -> [f32; CLASSES];
 }
 
+impl<C: WindowClassifier + ?Sized> WindowClassifier for &C {
+    fn classify(&self, window: &[f32]) -> [f32; CLASSES] {
+        (**self).classify(window)
+    }
+}
+
 impl WindowClassifier for GruNet {
     fn classify(&self, window: &[f32]) -> [f32; CLASSES] {
         let p = self.probabilities(window);
@@ -164,6 +170,12 @@ impl Debouncer {
         let held = self.run.filter(|_| self.fired).map(|(g, _)| g);
         (candidate, event, held)
     }
+
+    /// A frame whose probabilities were not computed, the caller knowing the hand holds the
+    /// shape last classified: the run is kept as it is, the refractory period counts down.
+    pub fn skip(&mut self) {
+        self.refractory_left = self.refractory_left.saturating_sub(1);
+    }
 }
 
 /// The live recogniser: window, classifier and rules.
@@ -192,11 +204,23 @@ impl<C: WindowClassifier> Recognizer<C> {
         }
     }
 
-    /// One frame: its features ([`super::features`]), or `None` when no hand was seen.
-    pub fn process(&mut self, frame: Option<&[f32; FEATURES]>) -> Recognition {
+    fn push(&mut self, frame: Option<&[f32; FEATURES]>) {
         self.window[self.head] = frame.copied().unwrap_or([0.0; FEATURES]);
         self.present[self.head] = frame.is_some();
         self.head = (self.head + 1) % WINDOW;
+    }
+
+    /// A frame into the window without running the network ([`Debouncer::skip`]): for a
+    /// caller that knows the hand holds its last classified shape (the mission runs the
+    /// network only while a gesture is performed, docs/teleop/go1.md section 8.3).
+    pub fn observe(&mut self, frame: Option<&[f32; FEATURES]>) {
+        self.push(frame);
+        self.debouncer.skip();
+    }
+
+    /// One frame: its features ([`super::features`]), or `None` when no hand was seen.
+    pub fn process(&mut self, frame: Option<&[f32; FEATURES]>) -> Recognition {
+        self.push(frame);
         let missing = self.present.iter().filter(|p| !**p).count() as f32 / WINDOW as f32;
         let probabilities = if missing > self.rules.config.max_missing {
             let mut p = [0.0; CLASSES];

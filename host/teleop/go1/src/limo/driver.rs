@@ -136,4 +136,9 @@ impl<O: Opener> LimoDriver<O> {
     pub fn link_stats(&self) -> SerialStats {
         self.link.stats()
     }
+
+    /// Where the serial link to the base is (`Ready` once it answered the mode frame).
+    pub fn link_state(&self) -> LinkState {
+        self.link.state()
+    }
 }

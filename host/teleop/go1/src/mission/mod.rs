@@ -12,13 +12,15 @@
 //! operator model assumes (every number is in [`OperatorModel`]):
 //!
 //! - each gesture is performed after a reaction time (normal, mean 0.6 s, sd 0.15 s, clamped
-//!   to 0.3-1.2 s) and fires after a recognition delay (uniform 0.4-0.8 s: the GRU's window
-//!   filling, then 3 frames over the threshold); with probability 0.03 it does not fire and the
-//!   operator repeats it;
+//!   to 0.3-1.2 s); the hand is rendered and classified ([`hand`]): the shipped GRU through the
+//!   online recogniser decides when (and whether) it fires, and any other gesture it fires on
+//!   the way acts on the state machine too; a gesture not recognised within 2.5 s of its start
+//!   is repeated, the hand dropped to rest in between;
 //! - walking: the palm at 30 deg tilt straight toward the goal (translate-only, the joystick's
 //!   0.4 m/s at 45 deg: 0.23 m/s); the operator sees the dog's position with a 3 cm error and
 //!   gives the fist when the remaining distance is what the dog covers in the expected
-//!   reaction and recognition time; out of the arm's reach, another short walk follows;
+//!   reaction and recognition time (0.6 s, learned from practice); out of the arm's reach,
+//!   another short walk follows;
 //! - reaching: the operator moves the palm so the gripper approaches the object it sees, as a
 //!   first-order response (time constant 0.6 s); the seen object position has an error of
 //!   3 mm per axis, growing to 6 mm when the gripper is within 5 cm of the object (the arm
@@ -28,6 +30,7 @@
 //!   ("grasp missed"), as the paper's two failed trials did not retry;
 //! - a trial longer than 150 s fails ("timeout").
 
+pub mod hand;
 #[cfg(test)]
 mod tests;
 
@@ -38,10 +41,11 @@ use inhand_teleop::clock::Time;
 use serde::Serialize;
 
 use crate::arm::{Arm, ArmConfig, ArmError, ArmMap};
-use crate::gesture::Gesture;
+use crate::gesture::{Gesture, GestureError, GruNet};
 use crate::go1::highcmd::{HighCmd, HighCmdSpec};
 use crate::go1::sim::{Go1Faults, Go1Params, Go1Robot, Go1SimConfig};
 use crate::state::{ArmOut, DogOut, Mode, StateConfig, StateInput, StateMachine};
+use hand::OperatorHand;
 
 /// Frame period of the mission's clock.
 const DT: f64 = 1.0 / 30.0;
@@ -52,8 +56,10 @@ pub struct OperatorModel {
     pub reaction_mean_s: f64,
     pub reaction_sd_s: f64,
     pub reaction_range_s: [f64; 2],
-    pub recognition_s: [f64; 2],
-    pub miss_p: f64,
+    /// The recognition time the operator expects (to time the fist that stops the dog).
+    pub expected_recognition_s: f64,
+    /// How long the operator holds a gesture that does not fire before repeating it.
+    pub give_up_s: f64,
     pub walk_speed_mps: f64,
     pub position_error_m: f64,
     pub track_tau_s: f64,
@@ -73,8 +79,8 @@ impl Default for OperatorModel {
             reaction_mean_s: 0.6,
             reaction_sd_s: 0.15,
             reaction_range_s: [0.3, 1.2],
-            recognition_s: [0.4, 0.8],
-            miss_p: 0.03,
+            expected_recognition_s: 0.6,
+            give_up_s: 2.5,
             walk_speed_mps: 0.4 * (30.0 - 10.0) / (45.0 - 10.0),
             position_error_m: 0.03,
             track_tau_s: 0.6,
@@ -123,8 +129,16 @@ pub struct Trial {
     pub grasp_error_m: Option<f64>,
     /// Walks the operator needed (two without a correction).
     pub walks: u32,
-    /// Gestures that did not fire and were repeated.
+    /// Gestures that did not fire within the give-up time and were repeated.
     pub repeats: u32,
+    /// Gestures recognised as meant, and their mean recognition time (from the start of the
+    /// hand's transition to the recogniser's event), seconds.
+    pub recognised: u32,
+    pub mean_recognition_s: Option<f64>,
+    /// Events of another gesture than the one meant (each acted on the state machine).
+    pub false_events: u32,
+    /// Frames the network classified.
+    pub classified_frames: u32,
 }
 
 /// Over the trials.
@@ -134,6 +148,12 @@ pub struct Summary {
     pub completed: u32,
     pub mean_time_s: Option<f64>,
     pub sd_time_s: Option<f64>,
+    /// Over all trials: gestures recognised as meant, their mean recognition time, the
+    /// repeats (misses) and the events of another gesture.
+    pub recognised: u32,
+    pub mean_recognition_s: Option<f64>,
+    pub repeats: u32,
+    pub false_events: u32,
     pub paper_completed: u32,
     pub paper_trials: u32,
     pub paper_mean_time_s: f64,
@@ -162,6 +182,9 @@ struct Run<'a> {
     m: &'a OperatorModel,
     rng: Rng,
     repeats: u32,
+    recognition: Vec<f64>,
+    false_events: u32,
+    classified: u32,
 }
 
 impl Run<'_> {
@@ -170,20 +193,18 @@ impl Run<'_> {
         (self.m.reaction_mean_s + self.m.reaction_sd_s * self.rng.normal_f64()).clamp(lo, hi)
     }
 
-    /// When a gesture begun now fires, repeats included.
-    fn fire_in(&mut self) -> f64 {
-        let [lo, hi] = self.m.recognition_s;
-        let mut t = self.reaction() + self.rng.range_f64(lo, hi);
-        while self.rng.chance_f64(self.m.miss_p) {
-            self.repeats += 1;
-            t += self.reaction() + self.rng.range_f64(lo, hi);
-        }
-        t
-    }
-
     fn gauss3(&mut self, sigma: f64) -> [f64; 3] {
         std::array::from_fn(|_| sigma * self.rng.normal_f64())
     }
+}
+
+/// A gesture the operator means to make: which, when the hand starts it, whether it repeats a
+/// missed one.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Intent {
+    gesture: Gesture,
+    at_s: f64,
+    retry: bool,
 }
 
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -199,6 +220,10 @@ pub enum MissionError {
     Kin(#[from] inhand_teleop::kin::KinError),
     #[error("mission Go1: {0}")]
     Go1(#[from] crate::go1::Go1Error),
+    #[error("mission gestures: {0}")]
+    Gesture(#[from] GestureError),
+    #[error("mission state machine: {0}")]
+    State(#[from] crate::state::StateError),
 }
 
 /// The mission's machinery, checked once.
@@ -207,6 +232,7 @@ pub struct Mission {
     course: Course,
     map: ArmMap,
     go1: Go1SimConfig,
+    net: GruNet,
 }
 
 impl Mission {
@@ -219,14 +245,31 @@ impl Mission {
             course,
             map,
             go1,
+            net: GruNet::shipped()?,
         })
     }
 
-    /// `trials` trials, trial `k` seeded from `mix(seed, k)`.
-    pub fn run(&self, trials: u32, seed: u64) -> MissionReport {
-        let list: Vec<Trial> = (1..=trials)
-            .map(|k| self.trial(k, mix(seed, u64::from(k))))
-            .collect();
+    /// `trials` trials, trial `k` seeded from `mix(seed, k)`, on two threads.
+    pub fn run(&self, trials: u32, seed: u64) -> Result<MissionReport, MissionError> {
+        let run_one = |k: u32| self.trial(k, mix(seed, u64::from(k)));
+        let mut list: Vec<Trial> = std::thread::scope(|s| {
+            let odd = s.spawn(|| {
+                (1..=trials)
+                    .step_by(2)
+                    .map(run_one)
+                    .collect::<Result<Vec<_>, _>>()
+            });
+            let even = (2..=trials)
+                .step_by(2)
+                .map(run_one)
+                .collect::<Result<Vec<_>, _>>();
+            let odd = odd.join().expect("a trial thread does not panic");
+            odd.and_then(|mut o| {
+                o.extend(even?);
+                Ok(o)
+            })
+        })?;
+        list.sort_by_key(|t| t.trial);
         let times: Vec<f64> = list
             .iter()
             .filter(|t| t.success)
@@ -237,12 +280,21 @@ impl Mission {
         let sd = mean
             .filter(|_| n > 1)
             .map(|m| (times.iter().map(|t| (t - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt());
-        MissionReport {
+        let recognised: u32 = list.iter().map(|t| t.recognised).sum();
+        let rec_sum: f64 = list
+            .iter()
+            .filter_map(|t| t.mean_recognition_s.map(|m| m * f64::from(t.recognised)))
+            .sum();
+        Ok(MissionReport {
             summary: Summary {
                 trials,
                 completed: n as u32,
                 mean_time_s: mean,
                 sd_time_s: sd,
+                recognised,
+                mean_recognition_s: (recognised > 0).then(|| rec_sum / f64::from(recognised)),
+                repeats: list.iter().map(|t| t.repeats).sum(),
+                false_events: list.iter().map(|t| t.false_events).sum(),
                 paper_completed: 13,
                 paper_trials: 15,
                 paper_mean_time_s: 57.69,
@@ -250,7 +302,7 @@ impl Mission {
             trials: list,
             operator: self.model,
             course: self.course,
-        }
+        })
     }
 
     /// The object (or drop point) of `leg` in the arm's base frame, with the dog at `pose`.
@@ -281,18 +333,18 @@ impl Mission {
     }
 
     /// One trial.
-    pub fn trial(&self, trial: u32, seed: u64) -> Trial {
+    pub fn trial(&self, trial: u32, seed: u64) -> Result<Trial, MissionError> {
         let m = &self.model;
         let mut run = Run {
             m,
             rng: Rng::new(seed),
             repeats: 0,
+            recognition: Vec::new(),
+            false_events: 0,
+            classified: 0,
         };
-        let mut sm = StateMachine::new(
-            StateConfig::default()
-                .validate()
-                .expect("the default state config is valid"),
-        );
+        let mut hand = OperatorHand::new(&self.net, mix(seed, 0x4a4e), m.give_up_s)?;
+        let mut sm = StateMachine::new(StateConfig::default().validate()?);
         let mut dog = Go1Robot::new(self.go1, Go1Faults::default());
         let mut arm = Arm::new(self.map.clone());
         let mut palm = self.palm_for(self.map.config().robot_box.centre());
@@ -300,35 +352,78 @@ impl Mission {
             leg: 0,
             stopping: false,
         };
-        let mut pending: Option<(Gesture, f64)> = None;
+        let mut intent: Option<Intent> = None;
         let mut seen_err = [0.0; 3];
         let mut next_redraw = 0.0;
         let mut last_v = [0.0; 3];
         let mut walks = 0;
         let mut grasp_error_m = None;
         let mut t = 0.0;
-        let done = |success: bool, t: f64, failure: Option<&str>, g, walks, repeats| Trial {
-            trial,
-            success,
-            time_s: t,
-            failure: failure.map(str::to_string),
-            grasp_error_m: g,
-            walks,
-            repeats,
+        let done = |success: bool, t: f64, failure: Option<&str>, g, walks, run: &Run| {
+            let n = run.recognition.len();
+            Ok(Trial {
+                trial,
+                success,
+                time_s: t,
+                failure: failure.map(str::to_string),
+                grasp_error_m: g,
+                walks,
+                repeats: run.repeats,
+                recognised: n as u32,
+                mean_recognition_s: (n > 0).then(|| run.recognition.iter().sum::<f64>() / n as f64),
+                false_events: run.false_events,
+                classified_frames: run.classified,
+            })
         };
         loop {
             if t > m.timeout_s {
-                return done(false, t, Some("timeout"), grasp_error_m, walks, run.repeats);
+                return done(false, t, Some("timeout"), grasp_error_m, walks, &run);
             }
             let now = Time::ZERO.saturating_add(Duration::from_secs_f64(t));
-            let event = match pending {
-                Some((g, at)) if t >= at => {
-                    pending = None;
-                    Some(g)
-                }
-                _ => None,
+            // The hand: start the meant gesture when its time comes, then the recogniser.
+            if let Some(i) = intent
+                && !hand.busy()
+                && t >= i.at_s
+            {
+                let flexion = if i.gesture == Gesture::Palm && matches!(phase, Phase::Walk { .. }) {
+                    WALK_TILT_DEG
+                } else {
+                    0.0
+                };
+                hand.perform(i.gesture, t, flexion, i.retry)?;
+            }
+            let hf = hand.frame(t);
+            if hf.classified {
+                run.classified += 1;
+            }
+            if let Some((_, dt)) = hf.recognised {
+                run.recognition.push(dt);
+                intent = None;
+            } else if let Some(g) = hf.missed {
+                run.repeats += 1;
+                intent = Some(Intent {
+                    gesture: g,
+                    at_s: t + run.reaction(),
+                    retry: true,
+                });
+            }
+            if hf.event.is_some() && hf.recognised.is_none() {
+                run.false_events += 1;
+            }
+            let out = sm.process(
+                StateInput {
+                    event: hf.event,
+                    hand: true,
+                },
+                t,
+            );
+            let perform = |g: Gesture, run: &mut Run| {
+                Some(Intent {
+                    gesture: g,
+                    at_s: t + run.reaction(),
+                    retry: false,
+                })
             };
-            let out = sm.process(StateInput { event, hand: true }, t);
             let pose = dog.pose();
             let dog_xy = [pose.x, pose.y, pose.yaw];
             // The operator.
@@ -343,25 +438,31 @@ impl Mission {
                     ];
                     let (dx, dy) = (goal[0] - seen[0], goal[1] - seen[1]);
                     let d = dx.hypot(dy);
-                    if out.mode != Mode::DogMove && !stopping && pending.is_none() {
+                    if !out.mode.is_dog() && intent.is_none() {
+                        // Another event switched to the arm: back to the dog first.
+                        intent = perform(Gesture::Switch, &mut run);
+                    } else if out.mode == Mode::DogStop && !stopping && intent.is_none() {
                         walks += 1;
-                        pending = Some((Gesture::Palm, t + run.fire_in()));
+                        intent = perform(Gesture::Palm, &mut run);
                     }
                     if d > 1e-6 {
                         let (s, c) = pose.yaw.sin_cos();
                         let (wx, wy) = (dx / d * m.walk_speed_mps, dy / d * m.walk_speed_mps);
                         palm_v = [c * wx + s * wy, -s * wx + c * wy, 0.0];
                     }
-                    let lead = m.walk_speed_mps
-                        * (m.reaction_mean_s + 0.5 * (m.recognition_s[0] + m.recognition_s[1]));
-                    if out.mode == Mode::DogMove && !stopping && d <= lead {
-                        pending = Some((Gesture::Fist, t + run.fire_in()));
+                    let lead = m.walk_speed_mps * (m.reaction_mean_s + m.expected_recognition_s);
+                    if out.mode == Mode::DogMove && !stopping && intent.is_none() && d <= lead {
+                        intent = perform(Gesture::Fist, &mut run);
                         phase = Phase::Walk {
                             leg,
                             stopping: true,
                         };
                     }
-                    if stopping && out.mode == Mode::DogStop && pending.is_none() {
+                    if stopping && out.mode == Mode::DogMove && intent.is_none() {
+                        // The fist fired but the dog walks on (another event undid it): again.
+                        intent = perform(Gesture::Fist, &mut run);
+                    }
+                    if stopping && out.mode == Mode::DogStop && intent.is_none() {
                         phase = Phase::Settle { leg };
                     }
                 }
@@ -378,12 +479,12 @@ impl Mission {
                     }
                 }
                 Phase::ToArm { leg } => {
-                    if pending.is_none() {
+                    if intent.is_none() {
                         match out.mode {
                             Mode::DogStop | Mode::DogMove => {
-                                pending = Some((Gesture::Switch, t + run.fire_in()))
+                                intent = perform(Gesture::Switch, &mut run)
                             }
-                            Mode::ArmHold => pending = Some((Gesture::Palm, t + run.fire_in())),
+                            Mode::ArmHold => intent = perform(Gesture::Palm, &mut run),
                             Mode::ArmTrack => {
                                 phase = Phase::Reach {
                                     leg,
@@ -417,8 +518,11 @@ impl Mission {
                     } else {
                         0.0
                     };
-                    phase = if settled_for >= m.settle_s {
-                        pending = Some((Gesture::Pinch, t + run.fire_in()));
+                    phase = if out.mode != Mode::ArmTrack {
+                        // Another event left the tracking state: back to it.
+                        Phase::ToArm { leg }
+                    } else if settled_for >= m.settle_s {
+                        intent = perform(Gesture::Pinch, &mut run);
                         Phase::Pinch { leg }
                     } else {
                         Phase::Reach { leg, settled_for }
@@ -431,31 +535,31 @@ impl Mission {
                         let e = dist(ee, object);
                         if leg == 0 {
                             grasp_error_m = Some(e);
-                            if e.is_nan() || e >= m.grasp_m {
+                            if e.is_nan() || e >= m.grasp_m || !out.gripper_closed {
                                 return done(
                                     false,
                                     t,
                                     Some("grasp missed"),
                                     grasp_error_m,
                                     walks,
-                                    run.repeats,
+                                    &run,
                                 );
                             }
                             phase = Phase::ToDog;
                         } else {
-                            return done(true, t, None, grasp_error_m, walks, run.repeats);
+                            return done(true, t, None, grasp_error_m, walks, &run);
                         }
                     }
                 }
                 Phase::ToDog => {
-                    if pending.is_none() {
+                    if intent.is_none() {
                         if out.mode.is_dog() {
                             phase = Phase::Walk {
                                 leg: 1,
                                 stopping: false,
                             };
                         } else {
-                            pending = Some((Gesture::Switch, t + run.fire_in()));
+                            intent = perform(Gesture::Switch, &mut run);
                         }
                     }
                 }
@@ -487,3 +591,6 @@ impl Mission {
         }
     }
 }
+
+/// The wrist's flexion of the steering palm while walking, degrees (the 30 deg tilt).
+const WALK_TILT_DEG: f64 = 30.0;

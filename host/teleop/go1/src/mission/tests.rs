@@ -6,7 +6,7 @@ fn mission() -> Mission {
 
 #[test]
 fn fifteen_seeded_trials_reach_the_paper_target() {
-    let r = mission().run(15, 1);
+    let r = mission().run(15, 1).unwrap();
     for t in &r.trials {
         println!("{t:?}");
     }
@@ -18,13 +18,20 @@ fn fifteen_seeded_trials_reach_the_paper_target() {
         assert_eq!(t.success, t.failure.is_none());
         assert!(t.time_s.is_finite() && t.time_s > 0.0);
     }
+    // The recogniser decided: every trial's gestures measured, none instantaneous.
+    let s = &r.summary;
+    assert!(s.recognised >= 15 * 8, "{s:?}");
+    let rec = s.mean_recognition_s.unwrap();
+    assert!(rec > 0.3 && rec < 2.0, "{rec}");
+    assert!(r.trials.iter().all(|t| t.classified_frames > 100));
 }
 
 #[test]
 fn trials_are_deterministic_per_seed() {
     let m = mission();
-    assert_eq!(m.trial(3, 42), m.trial(3, 42));
-    assert_ne!(m.trial(3, 42).time_s, m.trial(3, 43).time_s);
+    let a = m.trial(3, 42).unwrap();
+    assert_eq!(a, m.trial(3, 42).unwrap());
+    assert_ne!(a.time_s, m.trial(3, 43).unwrap().time_s);
 }
 
 #[test]
@@ -37,7 +44,8 @@ fn a_clumsy_operator_misses_grasps_and_a_slow_one_times_out() {
         Course::default(),
     )
     .unwrap()
-    .run(10, 1);
+    .run(10, 1)
+    .unwrap();
     assert!(clumsy.summary.completed < 8, "{:?}", clumsy.summary);
     assert!(
         clumsy
@@ -53,7 +61,8 @@ fn a_clumsy_operator_misses_grasps_and_a_slow_one_times_out() {
         Course::default(),
     )
     .unwrap()
-    .run(2, 1);
+    .run(2, 1)
+    .unwrap();
     assert_eq!(slow.summary.completed, 0);
     assert!(
         slow.trials

@@ -298,6 +298,11 @@ impl<O: Opener> MyCobotRelay<O> {
         self.link.stats()
     }
 
+    /// Where the serial link to the arm is (`Ready` once the arm answered `GET_ANGLES`).
+    pub fn link_state(&self) -> LinkState {
+        self.link.state()
+    }
+
     pub fn reply_stats(&self) -> ParserStats {
         self.replies.stats()
     }

@@ -1,12 +1,14 @@
 use super::*;
+use inhand_teleop::landmarks::synthetic::NoiseConfig;
 
 fn config(go1: Go1Target) -> PipelineConfig {
     PipelineConfig {
-        profile: Profile::builtin("adult_m").unwrap(),
-        script: default_script(3).unwrap(),
-        seed: 3,
-        seconds: None,
         go1,
+        ..PipelineConfig::simulated(
+            Profile::builtin("adult_m").unwrap(),
+            default_script(3).unwrap(),
+            3,
+        )
     }
 }
 
@@ -37,6 +39,76 @@ fn the_default_script_walks_switches_tracks_and_comes_back() {
             .all(|r| r.cmd.iter().chain(&r.joints).all(|x| x.is_finite()))
     );
     assert_eq!(p.go1_health(), Go1Health::Following);
+    // The arm got SEND_ANGLES through the relay and a gripper command for the pinch; the
+    // LIMO got the base's motion frames and moved.
+    let arm = p.mycobot_report();
+    let sim = arm.simulated.unwrap();
+    assert!(arm.joint_commands_sent > 30, "{arm:?}");
+    assert!(arm.gripper_commands_sent >= 1, "{arm:?}");
+    assert!(arm.relay_stats.forwarded > 10, "{arm:?}");
+    assert!(
+        sim.stats.commands > 10 && sim.stats.rejected == 0,
+        "{sim:?}"
+    );
+    assert!(matches!(arm.last_reading, Some(Ok(_))), "{arm:?}");
+    let limo = p.limo_report();
+    let base = limo.simulated.unwrap();
+    assert!(base.stats.commands > 100, "{limo:?}");
+    assert_eq!(base.parser.bad_checksum, 0);
+    assert!(base.pose.x.hypot(base.pose.y) > 0.1, "{limo:?}");
+}
+
+#[test]
+fn recorded_frames_with_depth_take_the_lifting_path() {
+    use inhand_teleop::landmarks::{Frame, Hand};
+    // The synthetic operator's frames, each hand given the true depth at its keypoints.
+    let op = Operator::with_camera(
+        Profile::builtin("adult_m").unwrap(),
+        &default_script(3).unwrap(),
+        3,
+        DepthCamera::d435i().intrinsics().operator_camera().unwrap(),
+    );
+    let noise = NoiseConfig::clean().validate().unwrap();
+    let mut src = SyntheticSource::new(op, noise, 3, Some(6.0));
+    let mut frames = Vec::new();
+    while let Some(sf) = src.next_frame() {
+        let hands: Vec<Hand> = sf
+            .frame
+            .hands()
+            .iter()
+            .map(|h| {
+                let depth: [f64; 21] = std::array::from_fn(|k| sf.truth.keypoints[k][2]);
+                Hand::new(
+                    h.handedness(),
+                    h.score(),
+                    h.presence(),
+                    *h.landmarks(),
+                    *h.world(),
+                    Some(depth),
+                )
+                .unwrap()
+            })
+            .collect();
+        frames.push(Frame::new(sf.frame.t_ms(), sf.frame.frame(), hands).unwrap());
+    }
+    let n = frames.len();
+    let mut p = Pipeline::new(PipelineConfig {
+        input: InputConfig::Recorded {
+            name: "test".into(),
+            frames,
+        },
+        ..config(Go1Target::Simulated)
+    })
+    .unwrap();
+    let recs = p.run().unwrap();
+    assert_eq!(recs.len(), n);
+    let st = p.stats();
+    assert!(
+        st.lifted_frames as f64 > 0.9 * st.hand_frames as f64,
+        "{st:?}"
+    );
+    assert!(recs.iter().any(|r| r.mode == Mode::DogMove), "never walked");
+    assert!(recs.iter().any(|r| r.cmd[0].hypot(r.cmd[1]) > 0.05));
 }
 
 #[test]

@@ -4,7 +4,7 @@
 //! average delay (`docs/teleop/go1.md`, section 8).
 
 use anyhow::Result;
-use inhand_teleop_go1::pipeline::{Go1Target, Pipeline};
+use inhand_teleop_go1::pipeline::{Pipeline, PipelineConfig};
 use serde::Serialize;
 
 use crate::commands::teleop::OperatorArgs;
@@ -40,7 +40,8 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
 }
 
 pub fn measure(seed: u64) -> Result<Latency> {
-    let cfg = super::run::config(&OperatorArgs::default(), Go1Target::Simulated, seed, None)?;
+    let (profile, script) = super::run::operator_input(&OperatorArgs::default(), seed)?;
+    let cfg = PipelineConfig::simulated(profile, script, seed);
     let recs = Pipeline::new(cfg)?.run()?;
     let mut ms: Vec<f64> = recs.iter().map(|r| r.compute_s * 1e3).collect();
     ms.sort_by(f64::total_cmp);

@@ -33,7 +33,7 @@ struct Row<'a> {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let r = Mission::new(OperatorModel::default(), Course::default())?.run(a.trials, a.seed);
+    let r = Mission::new(OperatorModel::default(), Course::default())?.run(a.trials, a.seed)?;
     if a.json {
         let rows: Vec<Row> = r
             .trials
@@ -53,13 +53,21 @@ pub fn run(a: Args) -> Result<()> {
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!("go1 mission (Table 4): trial, result, time");
+        println!(
+            "go1 mission (Table 4): trial, result, time; gestures recognised, mean recognition \
+             time, repeats, other gestures fired"
+        );
         for t in &r.trials {
             println!(
-                "  {:3}  {:<24} {:6.1} s",
+                "  {:3}  {:<24} {:6.1} s   {:2} gestures, {} s, {} repeated, {} other",
                 t.trial,
                 t.failure.as_deref().unwrap_or("completed"),
-                t.time_s
+                t.time_s,
+                t.recognised,
+                t.mean_recognition_s
+                    .map_or_else(|| "-".to_string(), |m| format!("{m:.2}")),
+                t.repeats,
+                t.false_events
             );
         }
         let s = &r.summary;
@@ -72,6 +80,16 @@ pub fn run(a: Args) -> Result<()> {
             s.mean_time_s
                 .map_or_else(|| "-".to_string(), |m| format!("{m:.2} s")),
             s.paper_mean_time_s
+        );
+        println!(
+            "  the shipped GRU recognised {} gestures, mean {} from the start of the hand's \
+             transition; {} repeated after {:.1} s, {} events of another gesture",
+            s.recognised,
+            s.mean_recognition_s
+                .map_or_else(|| "-".to_string(), |m| format!("{m:.2} s")),
+            s.repeats,
+            r.operator.give_up_s,
+            s.false_events
         );
     }
     if let Some(p) = &a.plot {
