@@ -5,4 +5,12 @@
 //! KUKA LWR 4+ through geometric IK behind an FRI-like loop, and a DLR/HIT Hand II closes the
 //! grasp from a grasp database.
 
+pub mod camera;
 pub mod code;
+pub mod detect;
+pub mod eval;
+pub mod features;
+pub mod lift;
+pub mod recording;
+pub mod scene;
+pub mod track;

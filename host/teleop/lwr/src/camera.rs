@@ -1,0 +1,307 @@
+//! The camera PC's side of the pipeline, frame by frame: detection, tracking, 3-D lifting and
+//! the flexion features (arm-and-hand paper, Sec. II; `docs/teleop/lwr.md` sections 2-5). Also
+//! the values every stage shares: the RGB-D frame, the intrinsics and the eleven markers.
+
+use serde::{Deserialize, Serialize};
+
+use crate::code::{Finger, FlexBits};
+use crate::detect::{Blob, ColourModel, Detector, DetectorConfig};
+use crate::features::{Calibration, CalibrationRefused, FlexConfig, FlexFeatures};
+use crate::lift::{Lifter, LifterConfig, window_depth};
+use crate::track::{MarkerState, Tracker, TrackerConfig, label_open_hand};
+
+/// The eleven markers: the wrist, the five MCP knuckles, the five fingertips.
+pub const MARKERS: usize = 11;
+/// The wrist marker's index.
+pub const WRIST: usize = 0;
+
+/// The index of finger `f`'s MCP marker (1..=5).
+pub fn mcp(f: Finger) -> usize {
+    1 + f.index()
+}
+
+/// The index of finger `f`'s tip marker (6..=10).
+pub fn tip(f: Finger) -> usize {
+    6 + f.index()
+}
+
+/// Whether marker `m` is a fingertip.
+pub fn is_tip(m: usize) -> bool {
+    (6..MARKERS).contains(&m)
+}
+
+/// The markers' names, in index order (as in `gt_markers_60hz.csv`).
+pub const MARKER_NAMES: [&str; MARKERS] = [
+    "wrist",
+    "thumb_mcp",
+    "index_mcp",
+    "middle_mcp",
+    "ring_mcp",
+    "little_mcp",
+    "thumb_tip",
+    "index_tip",
+    "middle_tip",
+    "ring_tip",
+    "little_tip",
+];
+
+/// A pinhole colour camera with the depth registered to it (OpenCV's pixel convention: pixel
+/// `(u, v)` is centred at `(u, v)`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Intrinsics {
+    pub width: u32,
+    pub height: u32,
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+}
+
+impl Intrinsics {
+    /// The Xtion PRO LIVE's colour camera at 640x480 with the ROS default PrimeSense
+    /// intrinsics (fx = fy = 525, cx = 319.5, cy = 239.5): *assumption*, the paper gives none.
+    pub fn xtion() -> Intrinsics {
+        Intrinsics {
+            width: 640,
+            height: 480,
+            fx: 525.0,
+            fy: 525.0,
+            cx: 319.5,
+            cy: 239.5,
+        }
+    }
+
+    /// Pixel of a camera-frame point (z > 0).
+    pub fn project(&self, p: [f64; 3]) -> [f64; 2] {
+        [
+            self.cx + self.fx * p[0] / p[2],
+            self.cy + self.fy * p[1] / p[2],
+        ]
+    }
+
+    /// The ray through pixel `(u, v)` with z = 1.
+    pub fn ray(&self, u: f64, v: f64) -> nalgebra::Vector3<f64> {
+        nalgebra::Vector3::new((u - self.cx) / self.fx, (v - self.cy) / self.fy, 1.0)
+    }
+
+    /// The paper's lifting `P = Z K^-1 [u v 1]^T`.
+    pub fn back_project(&self, u: f64, v: f64, z: f64) -> [f64; 3] {
+        (self.ray(u, v) * z).into()
+    }
+}
+
+/// One RGB-D frame: RGB8 rows and registered depth in millimetres (0 = no reading).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    pub index: u32,
+    pub t_s: f64,
+    pub width: u32,
+    pub height: u32,
+    pub rgb: Vec<u8>,
+    pub depth_mm: Vec<u16>,
+}
+
+impl Frame {
+    /// The depth at pixel `(u, v)`, millimetres (0 outside the image).
+    pub fn depth_at(&self, u: i64, v: i64) -> u16 {
+        if u < 0 || v < 0 || u >= i64::from(self.width) || v >= i64::from(self.height) {
+            return 0;
+        }
+        self.depth_mm[v as usize * self.width as usize + u as usize]
+    }
+}
+
+/// Errors of the camera side.
+#[derive(Debug, thiserror::Error)]
+pub enum CameraError {
+    #[error(transparent)]
+    Detect(#[from] crate::detect::DetectError),
+    #[error(transparent)]
+    Track(#[from] crate::track::TrackError),
+    #[error(transparent)]
+    Features(#[from] crate::features::FeatureError),
+    #[error("frame {index}: {got} depth pixels for {width}x{height}")]
+    DepthSize {
+        index: u32,
+        width: u32,
+        height: u32,
+        got: usize,
+    },
+}
+
+/// Everything the camera side is configured with.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CameraConfig {
+    pub detector: DetectorConfig,
+    pub tracker: TrackerConfig,
+    pub lifter: LifterConfig,
+    pub flex: FlexConfig,
+}
+
+/// Where the camera side stands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CameraStatus {
+    /// Looking for an open hand to label.
+    Searching,
+    /// Labelled; waiting for a frame good enough to calibrate the finger lengths.
+    Labelled,
+    /// Tracking with calibrated finger lengths.
+    Calibrated,
+    /// Most markers lost for half a second: the tracks were dropped; the hand is looked for
+    /// again (the robot holds).
+    HandLost,
+}
+
+/// One marker's estimate.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MarkerEstimate {
+    pub state: MarkerState,
+    /// Image position (the best hypothesis's filtered mean).
+    pub pixel: [f64; 2],
+    /// Camera-frame position, metres, when measured this frame with a depth.
+    pub position_m: Option<[f64; 3]>,
+}
+
+/// The camera side's output for one frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CameraFrameOut {
+    pub index: u32,
+    pub t_s: f64,
+    pub status: CameraStatus,
+    pub markers: [MarkerEstimate; MARKERS],
+    /// The flexion bits, once calibrated.
+    pub flex: Option<FlexBits>,
+    /// The wrist marker, camera frame, metres, when seen this frame.
+    pub wrist_m: Option<[f32; 3]>,
+    pub blobs: usize,
+    /// Why this frame did not calibrate (while `Labelled`).
+    pub refused: Option<CalibrationRefused>,
+}
+
+/// Frames (half a second) with at most two markers tracked before the hand counts as lost.
+pub const HAND_LOST_FRAMES: u32 = 15;
+/// Refused calibration frames after which the labelling is distrusted and redone.
+pub const RELABEL_AFTER: u32 = 30;
+
+/// The camera PC's per-frame pipeline: detect, track, lift, features.
+#[derive(Clone, Debug)]
+pub struct CameraSide {
+    intr: Intrinsics,
+    detector: Detector,
+    tracker: Tracker,
+    lifter: Lifter,
+    lifter_cfg: LifterConfig,
+    features: FlexFeatures,
+    refusals: u32,
+    sparse_frames: u32,
+}
+
+impl CameraSide {
+    pub fn new(cfg: CameraConfig, intr: Intrinsics) -> Result<CameraSide, CameraError> {
+        Ok(CameraSide {
+            intr,
+            detector: Detector::new(cfg.detector, ColourModel::prior())?,
+            tracker: Tracker::new(cfg.tracker.validate()?),
+            lifter: Lifter::new(cfg.lifter.clone(), intr),
+            lifter_cfg: cfg.lifter,
+            features: FlexFeatures::new(cfg.flex.validate()?),
+            refusals: 0,
+            sparse_frames: 0,
+        })
+    }
+
+    pub fn calibration(&self) -> Option<&Calibration> {
+        self.features.calibration()
+    }
+
+    /// The blobs at hand depth, lifted, for the labelling.
+    fn label(&self, frame: &Frame, blobs: &[Blob]) -> Option<[[f64; 2]; MARKERS]> {
+        let cfg = &self.lifter_cfg;
+        let near: Vec<(&Blob, [f64; 3])> = blobs
+            .iter()
+            .filter_map(|b| {
+                let z = window_depth(frame, b.u, b.v, cfg.window, cfg.foreground_m)?;
+                (0.5..=1.6).contains(&z).then(|| (b, self.intr.back_project(b.u, b.v, z)))
+            })
+            .collect();
+        let points: Vec<[f64; 3]> = near.iter().map(|n| n.1).collect();
+        let ids = label_open_hand(&points).ok()?;
+        Some(ids.map(|i| [near[i].0.u, near[i].0.v]))
+    }
+
+
+    /// One frame in, the markers and flexion bits out.
+    pub fn process(&mut self, frame: &Frame) -> Result<CameraFrameOut, CameraError> {
+        if frame.depth_mm.len() != frame.width as usize * frame.height as usize {
+            return Err(CameraError::DepthSize {
+                index: frame.index,
+                width: frame.width,
+                height: frame.height,
+                got: frame.depth_mm.len(),
+            });
+        }
+        let blobs = self.detector.detect(frame)?;
+        let mut lost_now = false;
+        if !self.tracker.is_initialised() {
+            if let Some(pixels) = self.label(frame, &blobs) {
+                self.tracker.initialise(pixels);
+                self.lifter.reset();
+            }
+        }
+        let tracks = self.tracker.step(&blobs);
+        let lifted = self.lifter.lift(frame, &tracks);
+        let points = lifted.map(|l| l.map(|l| l.position_m));
+        let mut refused = None;
+        if self.tracker.is_initialised() {
+            let tracked = tracks.iter().filter(|t| t.state == MarkerState::Tracked).count();
+            self.sparse_frames = if tracked <= 2 { self.sparse_frames + 1 } else { 0 };
+            if self.sparse_frames >= HAND_LOST_FRAMES {
+                self.tracker.reset();
+                self.sparse_frames = 0;
+                lost_now = true;
+            } else if self.features.calibration().is_none() {
+                match self.features.calibrate(&points) {
+                    Ok(_) => self.refusals = 0,
+                    Err(e) => {
+                        refused = Some(e);
+                        self.refusals += 1;
+                        if self.refusals >= RELABEL_AFTER {
+                            self.tracker.reset();
+                            self.refusals = 0;
+                        }
+                    }
+                }
+            }
+        }
+        let flex = self.features.update(&points);
+        let status = if lost_now {
+            CameraStatus::HandLost
+        } else if !self.tracker.is_initialised() {
+            if self.features.calibration().is_some() {
+                CameraStatus::HandLost
+            } else {
+                CameraStatus::Searching
+            }
+        } else if self.features.calibration().is_some() {
+            CameraStatus::Calibrated
+        } else {
+            CameraStatus::Labelled
+        };
+        let markers = std::array::from_fn(|j| MarkerEstimate {
+            state: tracks[j].state,
+            pixel: tracks[j].pixel,
+            position_m: points[j],
+        });
+        Ok(CameraFrameOut {
+            index: frame.index,
+            t_s: frame.t_s,
+            status,
+            markers,
+            flex,
+            wrist_m: points[WRIST].map(|p| p.map(|c| c as f32)),
+            blobs: blobs.len(),
+            refused,
+        })
+    }
+}

@@ -1,0 +1,278 @@
+//! The hand features: the finger lengths (each fingertip marker's distance to its MCP marker),
+//! their calibration with the open hand, and the five flexion bits (arm-and-hand paper,
+//! Sec. II: "a calibration phase is envisaged at the first frame in order to measure the finger
+//! lengths when they are fully extended. Afterwards, a threshold for identifying when a finger
+//! is flexed has been defined"; `docs/teleop/lwr.md` section 5.2).
+//!
+//! Calibration takes the first frame with all eleven markers lifted and every length plausible
+//! (fingers 50-110 mm, thumb 40-90 mm); another frame is refused, with the reason, and the next
+//! one tried. A finger is flexed when `L < tau L_ext` (0.75, the thumb 0.85), extended again when
+//! `L > (tau + 0.05) L_ext` (hysteresis), and a change counts only after it held for three
+//! frames (persistence). A finger whose tip or MCP has no 3-D point this frame, or whose length
+//! exceeds 1.2 `L_ext` (a wrong association), keeps its bit: missing is never "extended".
+
+use serde::{Deserialize, Serialize};
+
+use crate::camera::MARKERS;
+use crate::code::{Finger, FlexBits};
+
+/// The flexion thresholds (*assumptions* of the spec: the paper gives no values).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FlexConfig {
+    pub tau: f64,
+    pub tau_thumb: f64,
+    pub hysteresis: f64,
+    pub persistence: u32,
+    pub finger_mm: [f64; 2],
+    pub thumb_mm: [f64; 2],
+    /// A length over this many calibrated lengths is not believed.
+    pub max_stretch: f64,
+}
+
+impl Default for FlexConfig {
+    fn default() -> Self {
+        FlexConfig {
+            tau: 0.75,
+            tau_thumb: 0.85,
+            hysteresis: 0.05,
+            persistence: 3,
+            finger_mm: [50.0, 110.0],
+            thumb_mm: [40.0, 90.0],
+            max_stretch: 1.2,
+        }
+    }
+}
+
+/// Errors of a flexion configuration.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FeatureError {
+    #[error("flex.{field} = {value}: {why}")]
+    Config {
+        field: &'static str,
+        value: f64,
+        why: &'static str,
+    },
+}
+
+/// A validated configuration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ValidFlexConfig(FlexConfig);
+
+impl FlexConfig {
+    pub fn validate(self) -> Result<ValidFlexConfig, FeatureError> {
+        let bad = |field, value: f64, why| Err(FeatureError::Config { field, value, why });
+        for (field, v) in [("tau", self.tau), ("tau_thumb", self.tau_thumb)] {
+            if !(v > 0.0 && v < 1.0) {
+                return bad(field, v, "must be in (0, 1)");
+            }
+        }
+        if !(self.hysteresis >= 0.0 && self.tau.max(self.tau_thumb) + self.hysteresis < 1.0) {
+            return bad("hysteresis", self.hysteresis, "tau + hysteresis must stay under 1");
+        }
+        if self.persistence == 0 || self.persistence > 300 {
+            return bad("persistence", f64::from(self.persistence), "must be in 1..=300 frames");
+        }
+        for (field, [lo, hi]) in [("finger_mm", self.finger_mm), ("thumb_mm", self.thumb_mm)] {
+            if !(lo > 0.0 && lo < hi && hi.is_finite()) {
+                return bad(field, lo, "must be an increasing positive range");
+            }
+        }
+        if !(self.max_stretch > 1.0 && self.max_stretch.is_finite()) {
+            return bad("max_stretch", self.max_stretch, "must be over 1");
+        }
+        Ok(ValidFlexConfig(self))
+    }
+}
+
+/// Why a frame could not calibrate.
+#[derive(Debug, Clone, PartialEq, thiserror::Error, Serialize, Deserialize)]
+pub enum CalibrationRefused {
+    #[error("marker {0} has no 3-D point")]
+    Missing(usize),
+    #[error("the {finger:?} is {mm:.1} mm long, outside {lo}-{hi} mm")]
+    Length {
+        finger: Finger,
+        mm: f64,
+        lo: f64,
+        hi: f64,
+    },
+}
+
+/// The extended finger lengths, metres, thumb first.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Calibration {
+    pub extended_m: [f64; 5],
+}
+
+/// The finger lengths of one frame (tip to MCP, metres), where both points exist.
+pub fn lengths(points: &[Option<[f64; 3]>; MARKERS]) -> [Option<f64>; 5] {
+    std::array::from_fn(|f| {
+        let (m, t) = (points[1 + f]?, points[6 + f]?);
+        Some(((m[0] - t[0]).powi(2) + (m[1] - t[1]).powi(2) + (m[2] - t[2]).powi(2)).sqrt())
+    })
+}
+
+/// The features: calibration, then flexion bits with hysteresis and persistence.
+#[derive(Clone, Debug)]
+pub struct FlexFeatures {
+    cfg: FlexConfig,
+    calibration: Option<Calibration>,
+    bits: [bool; 5],
+    /// A candidate change and for how many frames it held.
+    pending: [(bool, u32); 5],
+}
+
+impl FlexFeatures {
+    pub fn new(cfg: ValidFlexConfig) -> FlexFeatures {
+        FlexFeatures {
+            cfg: cfg.0,
+            calibration: None,
+            bits: [false; 5],
+            pending: [(false, 0); 5],
+        }
+    }
+
+    pub fn calibration(&self) -> Option<&Calibration> {
+        self.calibration.as_ref()
+    }
+
+    /// Calibrate on this frame if it is a good open hand; the refusal says why not.
+    pub fn calibrate(&mut self, points: &[Option<[f64; 3]>; MARKERS]) -> Result<Calibration, CalibrationRefused> {
+        if let Some(m) = points.iter().position(Option::is_none) {
+            return Err(CalibrationRefused::Missing(m));
+        }
+        let l = lengths(points);
+        let mut ext = [0.0; 5];
+        for f in Finger::ALL {
+            let mm = l[f.index()].map_or(0.0, |x| x * 1000.0);
+            let [lo, hi] = if f == Finger::Thumb { self.cfg.thumb_mm } else { self.cfg.finger_mm };
+            if !(lo..=hi).contains(&mm) {
+                return Err(CalibrationRefused::Length { finger: f, mm, lo, hi });
+            }
+            ext[f.index()] = mm / 1000.0;
+        }
+        let c = Calibration { extended_m: ext };
+        self.calibration = Some(c);
+        self.bits = [false; 5];
+        self.pending = [(false, 0); 5];
+        Ok(c)
+    }
+
+    /// This frame's bits (`None` before calibration).
+    pub fn update(&mut self, points: &[Option<[f64; 3]>; MARKERS]) -> Option<FlexBits> {
+        let cal = self.calibration?;
+        let l = lengths(points);
+        for f in 0..5 {
+            let Some(len) = l[f] else {
+                self.pending[f] = (self.bits[f], 0);
+                continue;
+            };
+            let ratio = len / cal.extended_m[f];
+            if ratio > self.cfg.max_stretch {
+                continue;
+            }
+            let tau = if f == 0 { self.cfg.tau_thumb } else { self.cfg.tau };
+            let want = if self.bits[f] { ratio <= tau + self.cfg.hysteresis } else { ratio < tau };
+            if want == self.bits[f] {
+                self.pending[f] = (want, 0);
+                continue;
+            }
+            let n = if self.pending[f].0 == want { self.pending[f].1 + 1 } else { 1 };
+            self.pending[f] = (want, n);
+            if n >= self.cfg.persistence {
+                self.bits[f] = want;
+                self.pending[f] = (want, 0);
+            }
+        }
+        Some(FlexBits::from_flags(self.bits))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An open hand with the given finger lengths (mm), fingers along +y from their MCPs.
+    fn hand(len_mm: [f64; 5]) -> [Option<[f64; 3]>; MARKERS] {
+        let mut p = [Some([0.0, 0.0, 0.9]); MARKERS];
+        for f in 0..5 {
+            let x = 0.02 * f as f64;
+            p[1 + f] = Some([x, 0.08, 0.9]);
+            p[6 + f] = Some([x, 0.08 + len_mm[f] / 1000.0, 0.9]);
+        }
+        p
+    }
+
+    fn features() -> FlexFeatures {
+        FlexFeatures::new(FlexConfig::default().validate().unwrap())
+    }
+
+    const OPEN: [f64; 5] = [60.0, 90.0, 95.0, 90.0, 72.0];
+
+    #[test]
+    fn a_bad_calibration_frame_is_refused_and_the_next_good_one_taken() {
+        let mut f = features();
+        let mut missing = hand(OPEN);
+        missing[8] = None;
+        assert_eq!(f.calibrate(&missing), Err(CalibrationRefused::Missing(8)));
+        let short = hand([60.0, 30.0, 95.0, 90.0, 72.0]);
+        assert!(matches!(f.calibrate(&short), Err(CalibrationRefused::Length { finger: Finger::Index, .. })));
+        assert!(f.update(&hand(OPEN)).is_none(), "no bits before calibration");
+        assert!(f.calibrate(&hand(OPEN)).is_ok());
+        assert_eq!(f.update(&hand(OPEN)), Some(FlexBits::OPEN));
+    }
+
+    #[test]
+    fn bits_need_the_threshold_and_three_frames_and_release_with_hysteresis() {
+        let mut f = features();
+        f.calibrate(&hand(OPEN)).unwrap();
+        let mut index = OPEN;
+        index[1] = 0.7 * OPEN[1];
+        let bent = hand(index);
+        assert_eq!(f.update(&bent).unwrap().code(), "00000");
+        assert_eq!(f.update(&bent).unwrap().code(), "00000");
+        assert_eq!(f.update(&bent).unwrap().code(), "01000");
+        // 0.78 is over the threshold but inside the hysteresis band: still flexed.
+        index[1] = 0.78 * OPEN[1];
+        for _ in 0..5 {
+            assert_eq!(f.update(&hand(index)).unwrap().code(), "01000");
+        }
+        // A one-frame blip back to open does not clear it.
+        assert_eq!(f.update(&hand(OPEN)).unwrap().code(), "01000");
+        assert_eq!(f.update(&bent).unwrap().code(), "01000");
+        for _ in 0..2 {
+            assert_eq!(f.update(&hand(OPEN)).unwrap().code(), "01000");
+        }
+        assert_eq!(f.update(&hand(OPEN)).unwrap().code(), "00000");
+    }
+
+    #[test]
+    fn an_occluded_tip_keeps_its_bit_never_missing_means_extended() {
+        let mut f = features();
+        f.calibrate(&hand(OPEN)).unwrap();
+        let fist = hand(OPEN.map(|l| 0.5 * l));
+        for _ in 0..3 {
+            f.update(&fist);
+        }
+        let mut gone = fist;
+        for t in 6..11 {
+            gone[t] = None;
+        }
+        for _ in 0..30 {
+            assert_eq!(f.update(&gone).unwrap().code(), "11111");
+        }
+        // A wrong association stretching a finger past 1.2 L_ext is not believed either.
+        let mut stretched = fist;
+        stretched[7] = Some([0.02, 0.08 + 0.2, 0.9]);
+        for _ in 0..5 {
+            assert_eq!(f.update(&stretched).unwrap().code(), "11111");
+        }
+    }
+
+    #[test]
+    fn bad_configs_are_refused() {
+        assert!(FlexConfig { tau: 1.2, ..FlexConfig::default() }.validate().is_err());
+        assert!(FlexConfig { hysteresis: 0.3, ..FlexConfig::default() }.validate().is_err());
+        assert!(FlexConfig { persistence: 0, ..FlexConfig::default() }.validate().is_err());
+    }
+}

@@ -1,0 +1,267 @@
+//! 3-D reconstruction of the tracked markers (arm-and-hand paper, Sec. II: the pixel coordinates
+//! "by the RGB camera calibration matrix and by the measured depth value", read as
+//! `P = Z K^-1 [u v 1]^T`; `docs/teleop/lwr.md` section 5.1).
+//!
+//! `Z` is the median of the valid depth pixels in a 5x5 window at the marker, keeping only the
+//! foreground (within 4 cm of the window's nearest reading, so that a window straddling the
+//! hand's edge does not mix in the wall) and refusing a median more than 0.15 m from the
+//! wrist's depth (a background outlier). When the window has no valid reading (a hole, a
+//! reading out of range), a per-marker 1-D Kalman filter on `Z` gives its prediction for up to
+//! [`LifterConfig::max_coast_frames`] frames; after that the marker has no 3-D point (its 2-D
+//! track continues). No NaN leaves this module: every output is finite or absent.
+
+use serde::{Deserialize, Serialize};
+
+use crate::camera::{Frame, Intrinsics, MARKERS, WRIST};
+use crate::track::{MarkerState, MarkerTrack};
+
+/// The lifter's parameters (*assumptions*).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LifterConfig {
+    /// Window side, pixels (odd).
+    pub window: u32,
+    /// Readings more than this behind the window's nearest are background, metres.
+    pub foreground_m: f64,
+    /// A marker's depth more than this from the wrist's is an outlier, metres.
+    pub max_from_wrist_m: f64,
+    /// The Z filter's process noise per frame, m^2.
+    pub z_q_m2: f64,
+    /// Frames the Z filter may stand in for a missing reading.
+    pub max_coast_frames: u32,
+}
+
+impl Default for LifterConfig {
+    fn default() -> Self {
+        LifterConfig {
+            window: 5,
+            foreground_m: 0.04,
+            max_from_wrist_m: 0.15,
+            z_q_m2: 0.01 * 0.01,
+            max_coast_frames: 15,
+        }
+    }
+}
+
+/// Where a marker's depth came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DepthSource {
+    Window,
+    Filter,
+}
+
+/// A lifted marker.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Lifted {
+    pub position_m: [f64; 3],
+    pub source: DepthSource,
+}
+
+/// The median of the foreground valid depth readings (metres) in the `window` x `window`
+/// square at `(u, v)`, or `None` without a valid reading.
+pub fn window_depth(frame: &Frame, u: f64, v: f64, window: u32, foreground_m: f64) -> Option<f64> {
+    let (cu, cv) = (u.round() as i64, v.round() as i64);
+    let r = i64::from(window / 2);
+    let mut vals: Vec<u16> = Vec::with_capacity((window * window) as usize);
+    for dv in -r..=r {
+        for du in -r..=r {
+            let d = frame.depth_at(cu + du, cv + dv);
+            if d > 0 {
+                vals.push(d);
+            }
+        }
+    }
+    let near = *vals.iter().min()?;
+    let limit = f64::from(near) + foreground_m * 1000.0;
+    vals.retain(|&d| f64::from(d) <= limit);
+    vals.sort_unstable();
+    let n = vals.len();
+    let mid = if n % 2 == 1 {
+        f64::from(vals[n / 2])
+    } else {
+        (f64::from(vals[n / 2 - 1]) + f64::from(vals[n / 2])) / 2.0
+    };
+    Some(mid / 1000.0)
+}
+
+/// A 1-D random-walk Kalman filter on one marker's depth.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+struct ZFilter {
+    z: f64,
+    var: f64,
+    /// Frames since the last reading; `None` before the first.
+    since: Option<u32>,
+}
+
+/// The depth lifter: one Z filter per marker.
+#[derive(Clone, Debug)]
+pub struct Lifter {
+    cfg: LifterConfig,
+    intr: Intrinsics,
+    z: [ZFilter; MARKERS],
+}
+
+impl Lifter {
+    pub fn new(cfg: LifterConfig, intr: Intrinsics) -> Lifter {
+        Lifter {
+            cfg,
+            intr,
+            z: [ZFilter::default(); MARKERS],
+        }
+    }
+
+    pub fn reset(&mut self) {
+        self.z = [ZFilter::default(); MARKERS];
+    }
+
+    /// The wrist's current depth estimate, if any.
+    pub fn wrist_depth(&self) -> Option<f64> {
+        self.z[WRIST].since.map(|_| self.z[WRIST].z)
+    }
+
+    /// Lift the markers measured this frame; coasting markers have no 3-D point.
+    pub fn lift(&mut self, frame: &Frame, tracks: &[MarkerTrack; MARKERS]) -> [Option<Lifted>; MARKERS] {
+        let wrist_z = self.wrist_depth();
+        let mut out = [None; MARKERS];
+        // The wrist first, so that the others are gated against this frame's wrist depth.
+        let order = std::iter::once(WRIST).chain((0..MARKERS).filter(|&j| j != WRIST));
+        let mut reference = wrist_z;
+        for j in order {
+            let f = &mut self.z[j];
+            if let Some(s) = f.since.as_mut() {
+                *s = s.saturating_add(1);
+                f.var += self.cfg.z_q_m2;
+            }
+            let t = &tracks[j];
+            if t.state != MarkerState::Tracked {
+                continue;
+            }
+            let [u, v] = t.pixel;
+            let reading = window_depth(frame, u, v, self.cfg.window, self.cfg.foreground_m).filter(|z| {
+                reference.is_none_or(|w| (z - w).abs() <= self.cfg.max_from_wrist_m)
+            });
+            let z = match reading {
+                Some(z) => {
+                    let r = (1.6e-3 * z * z).powi(2);
+                    if f.since.is_some() {
+                        let k = f.var / (f.var + r);
+                        f.z += k * (z - f.z);
+                        f.var *= 1.0 - k;
+                    } else {
+                        f.z = z;
+                        f.var = r;
+                    }
+                    f.since = Some(0);
+                    (z, DepthSource::Window)
+                }
+                None => match f.since {
+                    Some(s) if s <= self.cfg.max_coast_frames => (f.z, DepthSource::Filter),
+                    _ => continue,
+                },
+            };
+            if j == WRIST {
+                reference = Some(z.0);
+            }
+            let p = self.intr.back_project(u, v, z.0);
+            if p.iter().all(|c| c.is_finite()) {
+                out[j] = Some(Lifted {
+                    position_m: p,
+                    source: z.1,
+                });
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn flat(z_mm: u16) -> Frame {
+        Frame {
+            index: 0,
+            t_s: 0.0,
+            width: 64,
+            height: 48,
+            rgb: vec![0; 64 * 48 * 3],
+            depth_mm: vec![z_mm; 64 * 48],
+        }
+    }
+
+    fn tracked(u: f64, v: f64) -> MarkerTrack {
+        MarkerTrack {
+            state: MarkerState::Tracked,
+            pixel: [u, v],
+            var_px2: 1.0,
+            measurement: Some(0),
+        }
+    }
+
+    fn intr() -> Intrinsics {
+        Intrinsics {
+            width: 64,
+            height: 48,
+            fx: 50.0,
+            fy: 50.0,
+            cx: 31.5,
+            cy: 23.5,
+        }
+    }
+
+    #[test]
+    fn back_projection_inverts_the_projection() {
+        let k = Intrinsics::xtion();
+        let p = [0.07, -0.03, 0.91];
+        let [u, v] = k.project(p);
+        let q = k.back_project(u, v, p[2]);
+        for i in 0..3 {
+            assert!((p[i] - q[i]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn the_window_keeps_the_foreground_and_takes_its_median() {
+        let mut f = flat(2000);
+        for (i, d) in [900u16, 905, 910, 0, 0].iter().enumerate() {
+            f.depth_mm[10 * 64 + 10 + i] = *d;
+        }
+        // Only the three foreground readings count, the wall and the holes do not.
+        assert_eq!(window_depth(&f, 12.0, 10.0, 5, 0.04), Some(0.905));
+        let empty = flat(0);
+        assert_eq!(window_depth(&empty, 12.0, 10.0, 5, 0.04), None);
+    }
+
+    #[test]
+    fn a_hole_is_bridged_by_the_filter_then_dropped_never_nan() {
+        let mut lifter = Lifter::new(LifterConfig::default(), intr());
+        let mut tracks = [tracked(30.0, 20.0); MARKERS];
+        let good = flat(900);
+        let out = lifter.lift(&good, &tracks);
+        assert!(out.iter().all(|o| o.is_some_and(|l| l.source == DepthSource::Window)));
+        let hole = flat(0);
+        for k in 0..LifterConfig::default().max_coast_frames {
+            let out = lifter.lift(&hole, &tracks);
+            let l = out[3].expect("bridged");
+            assert_eq!(l.source, DepthSource::Filter, "frame {k}");
+            assert!((l.position_m[2] - 0.9).abs() < 1e-9);
+        }
+        assert!(lifter.lift(&hole, &tracks).iter().all(Option::is_none));
+        // Out of range readings are zeros in the image too; a background outlier (1.5 m from
+        // the wrist) is refused.
+        let mut lifter = Lifter::new(LifterConfig::default(), intr());
+        lifter.lift(&good, &tracks);
+        let mut far = flat(900);
+        for v in 0..48 {
+            for u in 40..64 {
+                far.depth_mm[v * 64 + u] = 2400;
+            }
+        }
+        tracks[4] = tracked(50.0, 20.0);
+        let out = lifter.lift(&far, &tracks);
+        assert_eq!(out[4].map(|l| l.source), Some(DepthSource::Filter));
+        // A coasting marker has no 3-D point.
+        tracks[5].state = MarkerState::Coasting;
+        assert!(lifter.lift(&good, &tracks)[5].is_none());
+    }
+}
