@@ -222,14 +222,15 @@ impl CameraSide {
             .iter()
             .filter_map(|b| {
                 let z = window_depth(frame, b.u, b.v, cfg.window, cfg.foreground_m)?;
-                (0.5..=1.6).contains(&z).then(|| (b, self.intr.back_project(b.u, b.v, z)))
+                (0.5..=1.6)
+                    .contains(&z)
+                    .then(|| (b, self.intr.back_project(b.u, b.v, z)))
             })
             .collect();
         let points: Vec<[f64; 3]> = near.iter().map(|n| n.1).collect();
         let ids = label_open_hand(&points).ok()?;
         Some(ids.map(|i| [near[i].0.u, near[i].0.v]))
     }
-
 
     /// One frame in, the markers and flexion bits out.
     pub fn process(&mut self, frame: &Frame) -> Result<CameraFrameOut, CameraError> {
@@ -254,8 +255,15 @@ impl CameraSide {
         let points = lifted.map(|l| l.map(|l| l.position_m));
         let mut refused = None;
         if self.tracker.is_initialised() {
-            let tracked = tracks.iter().filter(|t| t.state == MarkerState::Tracked).count();
-            self.sparse_frames = if tracked <= 2 { self.sparse_frames + 1 } else { 0 };
+            let tracked = tracks
+                .iter()
+                .filter(|t| t.state == MarkerState::Tracked)
+                .count();
+            self.sparse_frames = if tracked <= 2 {
+                self.sparse_frames + 1
+            } else {
+                0
+            };
             if self.sparse_frames >= HAND_LOST_FRAMES {
                 self.tracker.reset();
                 self.sparse_frames = 0;
@@ -303,5 +311,82 @@ impl CameraSide {
             blobs: blobs.len(),
             refused,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{Scenario, Scene, SceneConfig};
+
+    fn scene() -> Scene {
+        Scene::new(SceneConfig {
+            scenario: Scenario::Power,
+            clutter: 5,
+            seed: 4,
+            profile: inhand_teleop::operator::Profile::builtin("adult_m").unwrap(),
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn the_first_open_hand_frame_labels_and_calibrates_within_millimetres() {
+        let s = scene();
+        let mut side = CameraSide::new(CameraConfig::default(), *s.intrinsics()).unwrap();
+        let (frame, visible) = s.frame(0);
+        let out = side.process(&frame).unwrap();
+        assert_eq!(out.status, CameraStatus::Calibrated, "{:?}", out.refused);
+        assert_eq!(out.flex, Some(FlexBits::OPEN));
+        let truth = s.truth(frame.t_s);
+        for m in 0..MARKERS {
+            assert!(visible[m]);
+            let p = out.markers[m].position_m.expect("lifted");
+            let c = truth.markers[m].centre;
+            let e = ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2)).sqrt();
+            assert!(e < 0.005, "{} off by {e} m", MARKER_NAMES[m]);
+        }
+        assert!(out.wrist_m.is_some());
+    }
+
+    #[test]
+    fn the_hand_leaving_the_view_drops_the_tracks_then_it_is_found_again() {
+        let s = scene();
+        let mut side = CameraSide::new(CameraConfig::default(), *s.intrinsics()).unwrap();
+        let (open, _) = s.frame(0);
+        side.process(&open).unwrap();
+        // The hand leaves: a frame of wall only (no blue, no near depth).
+        let mut empty = open.clone();
+        empty.rgb.iter_mut().for_each(|c| *c = 120);
+        empty.depth_mm.iter_mut().for_each(|d| *d = 2000);
+        let mut statuses = Vec::new();
+        for _ in 0..HAND_LOST_FRAMES + 2 {
+            let out = side.process(&empty).unwrap();
+            assert!(out.wrist_m.is_none());
+            assert_eq!(
+                out.flex,
+                Some(FlexBits::OPEN),
+                "bits are kept, never invented"
+            );
+            statuses.push(out.status);
+        }
+        assert!(statuses.contains(&CameraStatus::HandLost));
+        assert_eq!(statuses.last(), Some(&CameraStatus::HandLost));
+        let back = side.process(&open).unwrap();
+        assert_eq!(back.status, CameraStatus::Calibrated);
+        assert!(back.markers.iter().all(|m| m.state == MarkerState::Tracked));
+    }
+
+    #[test]
+    fn a_frame_of_the_wrong_size_is_an_error_not_a_panic() {
+        let s = scene();
+        let mut side = CameraSide::new(CameraConfig::default(), *s.intrinsics()).unwrap();
+        let (mut f, _) = s.frame(0);
+        f.depth_mm.truncate(10);
+        assert!(matches!(
+            side.process(&f),
+            Err(CameraError::DepthSize { .. })
+        ));
+        f.rgb.truncate(10);
+        assert!(side.process(&f).is_err());
     }
 }

@@ -229,10 +229,18 @@ impl Detector {
     pub fn new(config: DetectorConfig, model: ColourModel) -> Result<Detector, DetectError> {
         let bad = |field, value: f64, why| Err(DetectError::Config { field, value, why });
         if config.min_area == 0 || config.min_area > config.max_area {
-            return bad("min_area", f64::from(config.min_area), "must be in 1..=max_area");
+            return bad(
+                "min_area",
+                f64::from(config.min_area),
+                "must be in 1..=max_area",
+            );
         }
         if !(config.max_elongation.is_finite() && config.max_elongation >= 1.0) {
-            return bad("max_elongation", config.max_elongation, "must be at least 1");
+            return bad(
+                "max_elongation",
+                config.max_elongation,
+                "must be at least 1",
+            );
         }
         if !(0.0..=1.0).contains(&config.min_fill) {
             return bad("min_fill", config.min_fill, "must be in [0, 1]");
@@ -241,7 +249,11 @@ impl Detector {
             return bad("merge_ratio", config.merge_ratio, "must be over 1");
         }
         if !(config.reject_ratio.is_finite() && config.reject_ratio >= config.merge_ratio) {
-            return bad("reject_ratio", config.reject_ratio, "must be at least merge_ratio");
+            return bad(
+                "reject_ratio",
+                config.reject_ratio,
+                "must be at least merge_ratio",
+            );
         }
         Ok(Detector { config, model })
     }
@@ -269,7 +281,13 @@ impl Detector {
         let data = frame
             .rgb
             .chunks_exact(3)
-            .map(|p| if self.model.probability([p[0], p[1], p[2]]) >= t { 255 } else { 0 })
+            .map(|p| {
+                if self.model.probability([p[0], p[1], p[2]]) >= t {
+                    255
+                } else {
+                    0
+                }
+            })
             .collect();
         GrayImage::from_raw(w, h, data).ok_or(DetectError::FrameSize {
             index: frame.index,
@@ -452,13 +470,20 @@ mod tests {
 
     #[test]
     fn discs_are_found_at_their_centres_and_skin_is_not() {
-        let discs = [([20.3, 30.7], 3.0), ([60.0, 12.5], 4.0), ([90.5, 50.0], 2.6)];
+        let discs = [
+            ([20.3, 30.7], 3.0),
+            ([60.0, 12.5], 4.0),
+            ([90.5, 50.0], 2.6),
+        ];
         let f = frame_with(120, 80, &discs);
         let mut blobs = detector().detect(&f).unwrap();
         blobs.sort_by(|a, b| a.u.total_cmp(&b.u));
         assert_eq!(blobs.len(), 3, "{blobs:?}");
         for (b, (c, _)) in blobs.iter().zip(discs) {
-            assert!((b.u - c[0]).abs() < 0.5 && (b.v - c[1]).abs() < 0.5, "{b:?} {c:?}");
+            assert!(
+                (b.u - c[0]).abs() < 0.5 && (b.v - c[1]).abs() < 0.5,
+                "{b:?} {c:?}"
+            );
         }
         assert!(!in_blue_box([205.0, 150.0, 125.0]));
         assert!(in_blue_box([35.0, 60.0, 190.0]));
@@ -466,7 +491,15 @@ mod tests {
 
     #[test]
     fn tiny_huge_and_elongated_blobs_are_filtered() {
-        let mut f = frame_with(120, 80, &[([20.0, 20.0], 3.0), ([50.0, 20.0], 0.8), ([90.0, 40.0], 14.0)]);
+        let mut f = frame_with(
+            120,
+            80,
+            &[
+                ([20.0, 20.0], 3.0),
+                ([50.0, 20.0], 0.8),
+                ([90.0, 40.0], 14.0),
+            ],
+        );
         // A thin line 30 px long.
         for x in 10..40 {
             let i = ((60 * 120 + x) * 3) as usize;
@@ -491,7 +524,10 @@ mod tests {
         assert_eq!(split.len(), 2, "{blobs:?}");
         let mut us: Vec<f64> = split.iter().map(|b| b.u).collect();
         us.sort_by(f64::total_cmp);
-        assert!((us[0] - 40.0).abs() < 1.2 && (us[1] - 45.5).abs() < 1.2, "{us:?}");
+        assert!(
+            (us[0] - 40.0).abs() < 1.2 && (us[1] - 45.5).abs() < 1.2,
+            "{us:?}"
+        );
     }
 
     #[test]
@@ -512,7 +548,10 @@ mod tests {
         assert!(Detector::new(bad, ColourModel::prior()).is_err());
         let mut f = frame_with(10, 10, &[]);
         f.rgb.pop();
-        assert!(matches!(detector().detect(&f), Err(DetectError::FrameSize { .. })));
+        assert!(matches!(
+            detector().detect(&f),
+            Err(DetectError::FrameSize { .. })
+        ));
     }
 
     proptest! {

@@ -12,7 +12,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::camera::{CameraConfig, CameraError, CameraFrameOut, CameraSide, Intrinsics, MARKERS, is_tip};
+use crate::camera::{
+    CameraConfig, CameraError, CameraFrameOut, CameraSide, Intrinsics, MARKERS, is_tip,
+};
 use crate::recording::{Recording, RecordingError, Reference};
 use crate::scene::{FPS, GT_HZ, Scene};
 use crate::track::MarkerState;
@@ -38,7 +40,10 @@ pub fn run_scene(scene: &Scene, cfg: &CameraConfig, frames: u32) -> Result<Vec<S
     let mut out = Vec::with_capacity(n as usize);
     for k in 0..n {
         let (frame, visible) = scene.frame(k);
-        let truth_m = reference.at(frame.t_s).ok_or(EvalError::NoReference { frame: k, t_s: frame.t_s })?;
+        let truth_m = reference.at(frame.t_s).ok_or(EvalError::NoReference {
+            frame: k,
+            t_s: frame.t_s,
+        })?;
         out.push(Scored {
             out: camera.process(&frame)?,
             truth_m,
@@ -50,7 +55,10 @@ pub fn run_scene(scene: &Scene, cfg: &CameraConfig, frames: u32) -> Result<Vec<S
 
 /// Run the camera side over a recording; scored when it carries the reference and the labels
 /// (the visibility).
-pub fn run_recording(rec: &Recording, cfg: &CameraConfig) -> Result<(Vec<CameraFrameOut>, Option<Vec<Scored>>), EvalError> {
+pub fn run_recording(
+    rec: &Recording,
+    cfg: &CameraConfig,
+) -> Result<(Vec<CameraFrameOut>, Option<Vec<Scored>>), EvalError> {
     let mut camera = CameraSide::new(cfg.clone(), *rec.intrinsics())?;
     let mut outs = Vec::with_capacity(rec.frames() as usize);
     for k in 0..rec.frames() {
@@ -60,7 +68,10 @@ pub fn run_recording(rec: &Recording, cfg: &CameraConfig) -> Result<(Vec<CameraF
         (Some(reference), Some(labels)) => {
             let mut s = Vec::with_capacity(outs.len());
             for (o, l) in outs.iter().zip(labels) {
-                let truth_m = reference.at(o.t_s).ok_or(EvalError::NoReference { frame: o.index, t_s: o.t_s })?;
+                let truth_m = reference.at(o.t_s).ok_or(EvalError::NoReference {
+                    frame: o.index,
+                    t_s: o.t_s,
+                })?;
                 s.push(Scored {
                     out: o.clone(),
                     truth_m,
@@ -132,7 +143,11 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
 }
 
 fn mean(v: &[f64]) -> f64 {
-    if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 }
+    if v.is_empty() {
+        0.0
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
 }
 
 /// The mean and sample standard deviation.
@@ -192,7 +207,9 @@ pub fn evaluate(frames: &[Scored], intr: &Intrinsics) -> Evaluation {
         errors.push(row);
         // CLEAR MOT in the image.
         let truth_px: [[f64; 2]; MARKERS] = f.truth_m.map(|p| intr.project(p));
-        let tracks: Vec<usize> = (0..MARKERS).filter(|&h| f.out.markers[h].state == MarkerState::Tracked).collect();
+        let tracks: Vec<usize> = (0..MARKERS)
+            .filter(|&h| f.out.markers[h].state == MarkerState::Tracked)
+            .collect();
         let d = |g: usize, h: usize| {
             let a = truth_px[g];
             let b = f.out.markers[h].pixel;
@@ -257,7 +274,11 @@ pub fn evaluate(frames: &[Scored], intr: &Intrinsics) -> Evaluation {
     let (m, sd) = mean_sd(&all);
     Evaluation {
         markers: MarkerStats {
-            under_5mm: if visible == 0 { 0.0 } else { under as f64 / visible as f64 },
+            under_5mm: if visible == 0 {
+                0.0
+            } else {
+                under as f64 / visible as f64
+            },
             mean_mm: m,
             sd_mm: sd,
             p99_mm: quantile(&sorted, 0.99),
@@ -329,7 +350,11 @@ mod tests {
 
     #[test]
     fn a_swap_counts_two_identity_switches_and_mislabels() {
-        let frames = vec![scored([0.0; MARKERS], false), scored([0.0; MARKERS], true), scored([0.0; MARKERS], true)];
+        let frames = vec![
+            scored([0.0; MARKERS], false),
+            scored([0.0; MARKERS], true),
+            scored([0.0; MARKERS], true),
+        ];
         let e = evaluate(&frames, &Intrinsics::xtion());
         assert_eq!(e.mot.id_switches, 2);
         assert_eq!(e.mot.mislabelled, 4);

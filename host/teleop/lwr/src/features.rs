@@ -6,7 +6,7 @@
 //!
 //! Calibration takes the first frame with all eleven markers lifted and every length plausible
 //! (fingers 50-110 mm, thumb 40-90 mm); another frame is refused, with the reason, and the next
-//! one tried. A finger is flexed when `L < tau L_ext` (0.75, the thumb 0.85), extended again when
+//! one tried. A finger is flexed when `L < tau L_ext` (0.8, the thumb 0.85), extended again when
 //! `L > (tau + 0.05) L_ext` (hysteresis), and a change counts only after it held for three
 //! frames (persistence). A finger whose tip or MCP has no 3-D point this frame, or whose length
 //! exceeds 1.2 `L_ext` (a wrong association), keeps its bit: missing is never "extended".
@@ -32,7 +32,7 @@ pub struct FlexConfig {
 impl Default for FlexConfig {
     fn default() -> Self {
         FlexConfig {
-            tau: 0.75,
+            tau: 0.8,
             tau_thumb: 0.85,
             hysteresis: 0.05,
             persistence: 3,
@@ -67,10 +67,18 @@ impl FlexConfig {
             }
         }
         if !(self.hysteresis >= 0.0 && self.tau.max(self.tau_thumb) + self.hysteresis < 1.0) {
-            return bad("hysteresis", self.hysteresis, "tau + hysteresis must stay under 1");
+            return bad(
+                "hysteresis",
+                self.hysteresis,
+                "tau + hysteresis must stay under 1",
+            );
         }
         if self.persistence == 0 || self.persistence > 300 {
-            return bad("persistence", f64::from(self.persistence), "must be in 1..=300 frames");
+            return bad(
+                "persistence",
+                f64::from(self.persistence),
+                "must be in 1..=300 frames",
+            );
         }
         for (field, [lo, hi]) in [("finger_mm", self.finger_mm), ("thumb_mm", self.thumb_mm)] {
             if !(lo > 0.0 && lo < hi && hi.is_finite()) {
@@ -137,7 +145,10 @@ impl FlexFeatures {
     }
 
     /// Calibrate on this frame if it is a good open hand; the refusal says why not.
-    pub fn calibrate(&mut self, points: &[Option<[f64; 3]>; MARKERS]) -> Result<Calibration, CalibrationRefused> {
+    pub fn calibrate(
+        &mut self,
+        points: &[Option<[f64; 3]>; MARKERS],
+    ) -> Result<Calibration, CalibrationRefused> {
         if let Some(m) = points.iter().position(Option::is_none) {
             return Err(CalibrationRefused::Missing(m));
         }
@@ -145,9 +156,18 @@ impl FlexFeatures {
         let mut ext = [0.0; 5];
         for f in Finger::ALL {
             let mm = l[f.index()].map_or(0.0, |x| x * 1000.0);
-            let [lo, hi] = if f == Finger::Thumb { self.cfg.thumb_mm } else { self.cfg.finger_mm };
+            let [lo, hi] = if f == Finger::Thumb {
+                self.cfg.thumb_mm
+            } else {
+                self.cfg.finger_mm
+            };
             if !(lo..=hi).contains(&mm) {
-                return Err(CalibrationRefused::Length { finger: f, mm, lo, hi });
+                return Err(CalibrationRefused::Length {
+                    finger: f,
+                    mm,
+                    lo,
+                    hi,
+                });
             }
             ext[f.index()] = mm / 1000.0;
         }
@@ -171,13 +191,25 @@ impl FlexFeatures {
             if ratio > self.cfg.max_stretch {
                 continue;
             }
-            let tau = if f == 0 { self.cfg.tau_thumb } else { self.cfg.tau };
-            let want = if self.bits[f] { ratio <= tau + self.cfg.hysteresis } else { ratio < tau };
+            let tau = if f == 0 {
+                self.cfg.tau_thumb
+            } else {
+                self.cfg.tau
+            };
+            let want = if self.bits[f] {
+                ratio <= tau + self.cfg.hysteresis
+            } else {
+                ratio < tau
+            };
             if want == self.bits[f] {
                 self.pending[f] = (want, 0);
                 continue;
             }
-            let n = if self.pending[f].0 == want { self.pending[f].1 + 1 } else { 1 };
+            let n = if self.pending[f].0 == want {
+                self.pending[f].1 + 1
+            } else {
+                1
+            };
             self.pending[f] = (want, n);
             if n >= self.cfg.persistence {
                 self.bits[f] = want;
@@ -216,8 +248,17 @@ mod tests {
         missing[8] = None;
         assert_eq!(f.calibrate(&missing), Err(CalibrationRefused::Missing(8)));
         let short = hand([60.0, 30.0, 95.0, 90.0, 72.0]);
-        assert!(matches!(f.calibrate(&short), Err(CalibrationRefused::Length { finger: Finger::Index, .. })));
-        assert!(f.update(&hand(OPEN)).is_none(), "no bits before calibration");
+        assert!(matches!(
+            f.calibrate(&short),
+            Err(CalibrationRefused::Length {
+                finger: Finger::Index,
+                ..
+            })
+        ));
+        assert!(
+            f.update(&hand(OPEN)).is_none(),
+            "no bits before calibration"
+        );
         assert!(f.calibrate(&hand(OPEN)).is_ok());
         assert_eq!(f.update(&hand(OPEN)), Some(FlexBits::OPEN));
     }
@@ -227,13 +268,13 @@ mod tests {
         let mut f = features();
         f.calibrate(&hand(OPEN)).unwrap();
         let mut index = OPEN;
-        index[1] = 0.7 * OPEN[1];
+        index[1] = 0.75 * OPEN[1];
         let bent = hand(index);
         assert_eq!(f.update(&bent).unwrap().code(), "00000");
         assert_eq!(f.update(&bent).unwrap().code(), "00000");
         assert_eq!(f.update(&bent).unwrap().code(), "01000");
-        // 0.78 is over the threshold but inside the hysteresis band: still flexed.
-        index[1] = 0.78 * OPEN[1];
+        // 0.83 is over the threshold but inside the hysteresis band: still flexed.
+        index[1] = 0.83 * OPEN[1];
         for _ in 0..5 {
             assert_eq!(f.update(&hand(index)).unwrap().code(), "01000");
         }
@@ -271,8 +312,29 @@ mod tests {
 
     #[test]
     fn bad_configs_are_refused() {
-        assert!(FlexConfig { tau: 1.2, ..FlexConfig::default() }.validate().is_err());
-        assert!(FlexConfig { hysteresis: 0.3, ..FlexConfig::default() }.validate().is_err());
-        assert!(FlexConfig { persistence: 0, ..FlexConfig::default() }.validate().is_err());
+        assert!(
+            FlexConfig {
+                tau: 1.2,
+                ..FlexConfig::default()
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(
+            FlexConfig {
+                hysteresis: 0.3,
+                ..FlexConfig::default()
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(
+            FlexConfig {
+                persistence: 0,
+                ..FlexConfig::default()
+            }
+            .validate()
+            .is_err()
+        );
     }
 }

@@ -120,7 +120,11 @@ impl Lifter {
     }
 
     /// Lift the markers measured this frame; coasting markers have no 3-D point.
-    pub fn lift(&mut self, frame: &Frame, tracks: &[MarkerTrack; MARKERS]) -> [Option<Lifted>; MARKERS] {
+    pub fn lift(
+        &mut self,
+        frame: &Frame,
+        tracks: &[MarkerTrack; MARKERS],
+    ) -> [Option<Lifted>; MARKERS] {
         let wrist_z = self.wrist_depth();
         let mut out = [None; MARKERS];
         // The wrist first, so that the others are gated against this frame's wrist depth.
@@ -137,9 +141,8 @@ impl Lifter {
                 continue;
             }
             let [u, v] = t.pixel;
-            let reading = window_depth(frame, u, v, self.cfg.window, self.cfg.foreground_m).filter(|z| {
-                reference.is_none_or(|w| (z - w).abs() <= self.cfg.max_from_wrist_m)
-            });
+            let reading = window_depth(frame, u, v, self.cfg.window, self.cfg.foreground_m)
+                .filter(|z| reference.is_none_or(|w| (z - w).abs() <= self.cfg.max_from_wrist_m));
             let z = match reading {
                 Some(z) => {
                     let r = (1.6e-3 * z * z).powi(2);
@@ -238,7 +241,10 @@ mod tests {
         let mut tracks = [tracked(30.0, 20.0); MARKERS];
         let good = flat(900);
         let out = lifter.lift(&good, &tracks);
-        assert!(out.iter().all(|o| o.is_some_and(|l| l.source == DepthSource::Window)));
+        assert!(
+            out.iter()
+                .all(|o| o.is_some_and(|l| l.source == DepthSource::Window))
+        );
         let hole = flat(0);
         for k in 0..LifterConfig::default().max_coast_frames {
             let out = lifter.lift(&hole, &tracks);

@@ -13,7 +13,6 @@
 //! Every file is written atomically (a temporary name, renamed when complete). Reading checks
 //! each file and names the file, line and field of the first problem.
 
-
 use std::path::{Path, PathBuf};
 
 use image::{DynamicImage, ImageFormat};
@@ -107,8 +106,14 @@ impl Reference {
             return Some(s[i - 1].1);
         }
         let (a, b) = (&self.samples[i - 1], &self.samples[i]);
-        let x = if b.0 > a.0 { (t - a.0) / (b.0 - a.0) } else { 0.0 };
-        Some(std::array::from_fn(|m| std::array::from_fn(|c| a.1[m][c] + x * (b.1[m][c] - a.1[m][c]))))
+        let x = if b.0 > a.0 {
+            (t - a.0) / (b.0 - a.0)
+        } else {
+            0.0
+        };
+        Some(std::array::from_fn(|m| {
+            std::array::from_fn(|c| a.1[m][c] + x * (b.1[m][c] - a.1[m][c]))
+        }))
     }
 }
 
@@ -143,16 +148,35 @@ fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), RecordingError> {
 pub fn write_frame(dir: &Path, frame: &Frame) -> Result<(), RecordingError> {
     let rgb_path = frame_path(dir, frame.index, "rgb");
     let depth_path = frame_path(dir, frame.index, "depth");
-    let rgb = image::RgbImage::from_raw(frame.width, frame.height, frame.rgb.clone())
-        .ok_or_else(|| field(&rgb_path, "size", "RGB buffer does not match the frame size"))?;
-    write_bytes(&rgb_path, &png_bytes(DynamicImage::ImageRgb8(rgb), &rgb_path)?)?;
+    let rgb = image::RgbImage::from_raw(frame.width, frame.height, frame.rgb.clone()).ok_or_else(
+        || {
+            field(
+                &rgb_path,
+                "size",
+                "RGB buffer does not match the frame size",
+            )
+        },
+    )?;
+    write_bytes(
+        &rgb_path,
+        &png_bytes(DynamicImage::ImageRgb8(rgb), &rgb_path)?,
+    )?;
     let depth = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(
         frame.width,
         frame.height,
         frame.depth_mm.clone(),
     )
-    .ok_or_else(|| field(&depth_path, "size", "depth buffer does not match the frame size"))?;
-    write_bytes(&depth_path, &png_bytes(DynamicImage::ImageLuma16(depth), &depth_path)?)?;
+    .ok_or_else(|| {
+        field(
+            &depth_path,
+            "size",
+            "depth buffer does not match the frame size",
+        )
+    })?;
+    write_bytes(
+        &depth_path,
+        &png_bytes(DynamicImage::ImageLuma16(depth), &depth_path)?,
+    )?;
     Ok(())
 }
 
@@ -169,7 +193,8 @@ pub struct Meta {
 /// Write the first `frames` frames of `scene` (all with `None`) as a recording in `dir`.
 pub fn write_scene(dir: &Path, scene: &Scene, frames: Option<u32>) -> Result<u32, RecordingError> {
     let n = frames.unwrap_or(scene.frames()).min(scene.frames());
-    std::fs::create_dir_all(dir.join("frames")).map_err(|e| field(dir, "frames/", e.to_string()))?;
+    std::fs::create_dir_all(dir.join("frames"))
+        .map_err(|e| field(dir, "frames/", e.to_string()))?;
     let k = scene.intrinsics();
     let intr = IntrinsicsFile {
         width: k.width,
@@ -201,7 +226,12 @@ pub fn write_scene(dir: &Path, scene: &Scene, frames: Option<u32>) -> Result<u32
         write_frame(dir, &frame)?;
         let truth = scene.truth(frame.t_s);
         let vis: String = visible.iter().map(|&v| if v { '1' } else { '0' }).collect();
-        labels.push_str(&format!("{i},{:.6},{},{},{vis}\n", frame.t_s, truth.flex.code(), truth.phase.name()));
+        labels.push_str(&format!(
+            "{i},{:.6},{},{},{vis}\n",
+            frame.t_s,
+            truth.flex.code(),
+            truth.phase.name()
+        ));
     }
     write_bytes(&dir.join("gt_labels.csv"), labels.as_bytes())?;
     let mut gt = String::from("t_s,id,name,x_m,y_m,z_m\n");
@@ -209,7 +239,10 @@ pub fn write_scene(dir: &Path, scene: &Scene, frames: Option<u32>) -> Result<u32
     for i in 0..samples {
         let (t, m) = scene.reference(i);
         for (id, p) in m.iter().enumerate() {
-            gt.push_str(&format!("{t:.6},{id},{},{:.6},{:.6},{:.6}\n", MARKER_NAMES[id], p[0], p[1], p[2]));
+            gt.push_str(&format!(
+                "{t:.6},{id},{},{:.6},{:.6},{:.6}\n",
+                MARKER_NAMES[id], p[0], p[1], p[2]
+            ));
         }
     }
     write_bytes(&dir.join("gt_markers_60hz.csv"), gt.as_bytes())?;
@@ -228,7 +261,12 @@ mod erased {
     }
 }
 
-fn parse<T: std::str::FromStr>(file: &Path, line: usize, name: &'static str, s: Option<&str>) -> Result<T, RecordingError> {
+fn parse<T: std::str::FromStr>(
+    file: &Path,
+    line: usize,
+    name: &'static str,
+    s: Option<&str>,
+) -> Result<T, RecordingError> {
     let s = s.ok_or_else(|| RecordingError::Line {
         file: file.to_path_buf(),
         line,
@@ -243,7 +281,13 @@ fn parse<T: std::str::FromStr>(file: &Path, line: usize, name: &'static str, s: 
     })
 }
 
-fn bits(file: &Path, line: usize, name: &'static str, s: &str, n: usize) -> Result<Vec<bool>, RecordingError> {
+fn bits(
+    file: &Path,
+    line: usize,
+    name: &'static str,
+    s: &str,
+    n: usize,
+) -> Result<Vec<bool>, RecordingError> {
     if s.len() != n || !s.chars().all(|c| c == '0' || c == '1') {
         return Err(RecordingError::Line {
             file: file.to_path_buf(),
@@ -265,34 +309,61 @@ impl Recording {
     pub fn open(dir: &Path) -> Result<Recording, RecordingError> {
         let ipath = dir.join("intrinsics.json");
         let text = read_text(&ipath, "intrinsics")?;
-        let i: IntrinsicsFile = serde_json::from_str(&text).map_err(|e| field(&ipath, "json", e.to_string()))?;
+        let i: IntrinsicsFile =
+            serde_json::from_str(&text).map_err(|e| field(&ipath, "json", e.to_string()))?;
         if !(16..=MAX_SIDE).contains(&i.width) || !(16..=MAX_SIDE).contains(&i.height) {
-            return Err(field(&ipath, "width/height", format!("{}x{} is outside 16..={MAX_SIDE}", i.width, i.height)));
+            return Err(field(
+                &ipath,
+                "width/height",
+                format!("{}x{} is outside 16..={MAX_SIDE}", i.width, i.height),
+            ));
         }
         for (name, v) in [("fx", i.fx), ("fy", i.fy)] {
             if !(v.is_finite() && v > 1.0) {
-                return Err(field(&ipath, name, format!("{v} must be a finite focal length over 1 px")));
+                return Err(field(
+                    &ipath,
+                    name,
+                    format!("{v} must be a finite focal length over 1 px"),
+                ));
             }
         }
         for (name, v, hi) in [("cx", i.cx, i.width), ("cy", i.cy, i.height)] {
             if !(v.is_finite() && (0.0..=f64::from(hi)).contains(&v)) {
-                return Err(field(&ipath, name, format!("{v} must lie inside the image")));
+                return Err(field(
+                    &ipath,
+                    name,
+                    format!("{v} must lie inside the image"),
+                ));
             }
         }
         if !(i.fps.is_finite() && (1.0..=1000.0).contains(&i.fps)) {
-            return Err(field(&ipath, "fps", format!("{} must be in 1..=1000", i.fps)));
+            return Err(field(
+                &ipath,
+                "fps",
+                format!("{} must be in 1..=1000", i.fps),
+            ));
         }
         let mut frames = 0;
         while frame_path(dir, frames, "rgb").is_file() {
             frames += 1;
         }
         if frames == 0 {
-            return Err(RecordingError::NoFrames { dir: dir.to_path_buf() });
+            return Err(RecordingError::NoFrames {
+                dir: dir.to_path_buf(),
+            });
         }
         let lpath = dir.join("gt_labels.csv");
-        let labels = if lpath.is_file() { Some(read_labels(&lpath)?) } else { None };
+        let labels = if lpath.is_file() {
+            Some(read_labels(&lpath)?)
+        } else {
+            None
+        };
         let gpath = dir.join("gt_markers_60hz.csv");
-        let reference = if gpath.is_file() { Some(read_reference(&gpath)?) } else { None };
+        let reference = if gpath.is_file() {
+            Some(read_reference(&gpath)?)
+        } else {
+            None
+        };
         Ok(Recording {
             dir: dir.to_path_buf(),
             intrinsics: Intrinsics {
@@ -343,20 +414,38 @@ impl Recording {
             let img = image::load_from_memory_with_format(&bytes, ImageFormat::Png)
                 .map_err(|e| field(path, "png", e.to_string()))?;
             if img.width() != w || img.height() != h {
-                return Err(field(path, "size", format!("{}x{}, intrinsics.json says {w}x{h}", img.width(), img.height())));
+                return Err(field(
+                    path,
+                    "size",
+                    format!(
+                        "{}x{}, intrinsics.json says {w}x{h}",
+                        img.width(),
+                        img.height()
+                    ),
+                ));
             }
             Ok(img)
         };
         let rgb_path = frame_path(&self.dir, k, "rgb");
         let rgb = match load(&rgb_path)? {
             DynamicImage::ImageRgb8(i) => i.into_raw(),
-            other => return Err(field(&rgb_path, "colour type", format!("{:?}, expected 8-bit RGB", other.color()))),
+            other => {
+                return Err(field(
+                    &rgb_path,
+                    "colour type",
+                    format!("{:?}, expected 8-bit RGB", other.color()),
+                ));
+            }
         };
         let depth_path = frame_path(&self.dir, k, "depth");
         let depth = match load(&depth_path)? {
             DynamicImage::ImageLuma16(i) => i.into_raw(),
             other => {
-                return Err(field(&depth_path, "colour type", format!("{:?}, expected 16-bit grey millimetres", other.color())));
+                return Err(field(
+                    &depth_path,
+                    "colour type",
+                    format!("{:?}, expected 16-bit grey millimetres", other.color()),
+                ));
             }
         };
         Ok(Frame {
@@ -382,7 +471,12 @@ fn read_labels(path: &Path) -> Result<Vec<Label>, RecordingError> {
         let frame: u32 = parse(path, ln, "frame", f.next())?;
         let t_s: f64 = parse(path, ln, "t_s", f.next())?;
         if !t_s.is_finite() {
-            return Err(RecordingError::Line { file: path.to_path_buf(), line: ln, field: "t_s", why: "not finite".into() });
+            return Err(RecordingError::Line {
+                file: path.to_path_buf(),
+                line: ln,
+                field: "t_s",
+                why: "not finite".into(),
+            });
         }
         let flex_s: String = parse(path, ln, "flex", f.next())?;
         let flex = bits(path, ln, "flex", &flex_s, 5)?;
@@ -416,10 +510,20 @@ fn read_reference(path: &Path) -> Result<Reference, RecordingError> {
         let y: f64 = parse(path, ln, "y_m", f.next())?;
         let z: f64 = parse(path, ln, "z_m", f.next())?;
         if id >= MARKERS {
-            return Err(RecordingError::Line { file: path.to_path_buf(), line: ln, field: "id", why: format!("{id} is not a marker (0..=10)") });
+            return Err(RecordingError::Line {
+                file: path.to_path_buf(),
+                line: ln,
+                field: "id",
+                why: format!("{id} is not a marker (0..=10)"),
+            });
         }
         if ![t, x, y, z].iter().all(|v| v.is_finite()) {
-            return Err(RecordingError::Line { file: path.to_path_buf(), line: ln, field: "t_s/x_m/y_m/z_m", why: "not finite".into() });
+            return Err(RecordingError::Line {
+                file: path.to_path_buf(),
+                line: ln,
+                field: "t_s/x_m/y_m/z_m",
+                why: "not finite".into(),
+            });
         }
         match samples.last_mut() {
             Some(s) if s.0 == t => {
@@ -427,7 +531,12 @@ fn read_reference(path: &Path) -> Result<Reference, RecordingError> {
                 s.2[id] = true;
             }
             Some(s) if s.0 > t => {
-                return Err(RecordingError::Line { file: path.to_path_buf(), line: ln, field: "t_s", why: format!("{t} goes back in time") });
+                return Err(RecordingError::Line {
+                    file: path.to_path_buf(),
+                    line: ln,
+                    field: "t_s",
+                    why: format!("{t} goes back in time"),
+                });
             }
             _ => {
                 let mut m = [[0.0; 3]; MARKERS];
@@ -439,9 +548,15 @@ fn read_reference(path: &Path) -> Result<Reference, RecordingError> {
         }
     }
     if let Some(s) = samples.iter().find(|s| !s.2.iter().all(|&v| v)) {
-        return Err(field(path, "id", format!("the sample at t = {} lacks some of the 11 markers", s.0)));
+        return Err(field(
+            path,
+            "id",
+            format!("the sample at t = {} lacks some of the 11 markers", s.0),
+        ));
     }
-    Ok(Reference::new(samples.into_iter().map(|s| (s.0, s.1)).collect()))
+    Ok(Reference::new(
+        samples.into_iter().map(|s| (s.0, s.1)).collect(),
+    ))
 }
 
 #[cfg(test)]
@@ -463,7 +578,8 @@ mod tests {
         std::fs::write(dir.join("intrinsics.json"), text).unwrap();
     }
 
-    const GOOD: &str = r#"{"width":32,"height":24,"fx":30.0,"fy":30.0,"cx":15.5,"cy":11.5,"fps":30.0}"#;
+    const GOOD: &str =
+        r#"{"width":32,"height":24,"fx":30.0,"fy":30.0,"cx":15.5,"cy":11.5,"fps":30.0}"#;
 
     #[test]
     fn a_users_recording_round_trips_and_bad_files_are_named() {
@@ -486,25 +602,47 @@ mod tests {
         let e = Recording::open(dir.path()).unwrap_err().to_string();
         assert!(e.contains("intrinsics.json") && e.contains("fx"), "{e}");
         write_intrinsics(dir.path(), &GOOD.replace("\"width\":32", "\"width\":40"));
-        let e = Recording::open(dir.path()).unwrap().frame(0).unwrap_err().to_string();
+        let e = Recording::open(dir.path())
+            .unwrap()
+            .frame(0)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("0000_rgb.png") && e.contains("size"), "{e}");
         write_intrinsics(dir.path(), GOOD);
         // An 8-bit depth image is refused.
         let grey = image::GrayImage::new(32, 24);
         grey.save(frame_path(dir.path(), 0, "depth")).unwrap();
-        let e = Recording::open(dir.path()).unwrap().frame(0).unwrap_err().to_string();
+        let e = Recording::open(dir.path())
+            .unwrap()
+            .frame(0)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("0000_depth.png") && e.contains("16-bit"), "{e}");
 
-        std::fs::write(dir.path().join("gt_labels.csv"), "frame,t_s,flex,phase,visible\n0,0.0,1102,hold,11111111111\n").unwrap();
+        std::fs::write(
+            dir.path().join("gt_labels.csv"),
+            "frame,t_s,flex,phase,visible\n0,0.0,1102,hold,11111111111\n",
+        )
+        .unwrap();
         let e = Recording::open(dir.path()).unwrap_err().to_string();
-        assert!(e.contains("gt_labels.csv") && e.contains("line 2") && e.contains("flex"), "{e}");
+        assert!(
+            e.contains("gt_labels.csv") && e.contains("line 2") && e.contains("flex"),
+            "{e}"
+        );
         std::fs::remove_file(dir.path().join("gt_labels.csv")).unwrap();
-        std::fs::write(dir.path().join("gt_markers_60hz.csv"), "t_s,id,name,x_m,y_m,z_m\n0.0,12,wrist,0,0,1\n").unwrap();
+        std::fs::write(
+            dir.path().join("gt_markers_60hz.csv"),
+            "t_s,id,name,x_m,y_m,z_m\n0.0,12,wrist,0,0,1\n",
+        )
+        .unwrap();
         let e = Recording::open(dir.path()).unwrap_err().to_string();
         assert!(e.contains("gt_markers_60hz.csv") && e.contains("id"), "{e}");
         let empty = tempfile::tempdir().unwrap();
         write_intrinsics(empty.path(), GOOD);
-        assert!(matches!(Recording::open(empty.path()), Err(RecordingError::NoFrames { .. })));
+        assert!(matches!(
+            Recording::open(empty.path()),
+            Err(RecordingError::NoFrames { .. })
+        ));
     }
 
     #[test]

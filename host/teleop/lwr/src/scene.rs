@@ -32,9 +32,10 @@ pub const GT_HZ: f64 = 60.0;
 pub const TASK_FRAMES: u32 = 900;
 /// The fingers lean toward the camera by this angle, so that the nails stay in view while the
 /// PIP joints lead the flexion (*assumption*: the paper does not give the hand's attitude).
-pub const HAND_TILT_DEG: f64 = 40.0;
-/// Where the wrist starts (camera frame, metres): 0.95 m away, left of the optical axis.
-pub const WRIST_START_M: [f64; 3] = [-0.15, 0.09, 0.95];
+pub const HAND_TILT_DEG: f64 = 45.0;
+/// Where the wrist starts (camera frame, metres): 0.97 m away, left of the optical axis (the
+/// fingertips, leaning toward the camera, are at about 0.85 m).
+pub const WRIST_START_M: [f64; 3] = [-0.15, 0.09, 0.97];
 /// The reach: a planar move along the camera's x axis (the paper's Sec. IV), metres.
 pub const REACH_M: f64 = 0.30;
 /// The largest clutter count.
@@ -111,7 +112,7 @@ pub struct MotionScript {
 /// The MCP, PIP, DIP angles (deg) of a long finger at the end of a flexion and on the way (the
 /// PIP and DIP lead, the MCP follows).
 const FINGER_FLEX_DEG: [f64; 3] = [75.0, 95.0, 65.0];
-const FINGER_HOOK_DEG: [f64; 3] = [10.0, 80.0, 55.0];
+const FINGER_HOOK_DEG: [f64; 3] = [0.0, 100.0, 80.0];
 /// The thumb's CMC flexion, CMC abduction, MCP and IP at the end of a flexion.
 const THUMB_FLEX_DEG: [f64; 4] = [20.0, 10.0, 50.0, 78.0];
 
@@ -174,10 +175,10 @@ impl TaskPhase {
 
 /// The task's times (s): calibration hold, quadrant code (index), wait, reach, grasp code, hold,
 /// release, rest.
-const T_QUAD: [f64; 4] = [3.0, 3.4, 3.8, 5.3];
-const T_QUAD_OPEN: f64 = 5.9;
+const T_QUAD: [f64; 4] = [3.0, 4.0, 4.4, 5.6];
+const T_QUAD_OPEN: f64 = 6.2;
 const T_REACH: [f64; 2] = [10.0, 15.0];
-const T_GRASP: [f64; 3] = [15.0, 15.4, 15.9];
+const T_GRASP: [f64; 3] = [15.0, 16.0, 16.5];
 const T_HOLD_END: f64 = 20.0;
 const T_RELEASE_END: f64 = 20.6;
 const T_END: f64 = 30.0;
@@ -193,11 +194,7 @@ impl MotionScript {
             Scenario::Tripod => [true, true, true, false, false],
         };
         let (x0, x1) = (WRIST_START_M[0], WRIST_START_M[0] + REACH_M);
-        let k = |t_s, pose, wrist_x| Key {
-            t_s,
-            pose,
-            wrist_x,
-        };
+        let k = |t_s, pose, wrist_x| Key { t_s, pose, wrist_x };
         let keys = vec![
             k(0.0, open, x0),
             k(T_QUAD[0], open, x0),
@@ -363,12 +360,7 @@ impl Scene {
             return Err(SceneError::Clutter(config.clutter));
         }
         let intrinsics = Intrinsics::xtion();
-        let camera = Camera::from_focal(
-            intrinsics.width,
-            intrinsics.height,
-            intrinsics.fx,
-            false,
-        )?;
+        let camera = Camera::from_focal(intrinsics.width, intrinsics.height, intrinsics.fx, false)?;
         // Show the back of the hand (Ry 180 deg), then lean the fingers toward the camera.
         let attitude = Rotation3::from_axis_angle(&Vector3::x_axis(), HAND_TILT_DEG.to_radians())
             * Rotation3::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI);
@@ -439,7 +431,9 @@ impl Scene {
         let mut rng = Rng::new(mix(mix(self.config.seed, 0x6e7), u64::from(i)));
         (
             t,
-            truth.markers.map(|m| m.centre.map(|c| c + GT_NOISE_M * rng.normal_f64())),
+            truth
+                .markers
+                .map(|m| m.centre.map(|c| c + GT_NOISE_M * rng.normal_f64())),
         )
     }
 
@@ -473,7 +467,11 @@ impl Hand {
         // forearm-to-camera flip (fingers up, palm toward the camera before the attitude).
         let r = self.operator.attitude().matrix()
             * Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0));
-        let palm_n = r * self.operator.geometry().points(&joints.clamped()).palm_normal;
+        let palm_n = r * self
+            .operator
+            .geometry()
+            .points(&joints.clamped())
+            .palm_normal;
         let dorsal = -palm_n;
         let s = self.operator.geometry().scale() / 1000.0;
         let half = PALM_HALF_MM * s;
@@ -492,12 +490,19 @@ impl Hand {
                 centre: (kp[mcp_kp[f]] + dorsal * half).into(),
                 normal: dorsal.into(),
             };
-            let (dip, tip) = (kp[mcp_kp[f] + 1 + usize::from(f > 0)], kp[mcp_kp[f] + 2 + usize::from(f > 0)]);
+            let (dip, tip) = (
+                kp[mcp_kp[f] + 1 + usize::from(f > 0)],
+                kp[mcp_kp[f] + 2 + usize::from(f > 0)],
+            );
             let axis = dip + (tip - dip) * inhand_teleop::operator::hand::PAD_ALONG;
             let nail = -(pads[f] - axis).normalize();
             // The thumb's nail faces sideways when the hand is flat: its marker is stuck on the
             // nail's dorsal edge, half way round to the back of the hand.
-            let n = if f == 0 { (nail + dorsal).normalize() } else { nail };
+            let n = if f == 0 {
+                (nail + dorsal).normalize()
+            } else {
+                nail
+            };
             markers[6 + f] = MarkerPose {
                 centre: (axis + n * radius[f]).into(),
                 normal: n.into(),
@@ -517,11 +522,7 @@ impl Hand {
         }
         let along = (kp[9] - kp[0]).normalize();
         let fa = kp[0] - dorsal * (FOREARM_RADIUS_MM * s - half);
-        capsules.push((
-            fa.into(),
-            (fa - along * 0.25).into(),
-            FOREARM_RADIUS_MM * s,
-        ));
+        capsules.push((fa.into(), (fa - along * 0.25).into(), FOREARM_RADIUS_MM * s));
         let outline = [0usize, 1, 5, 9, 13, 17];
         let centre = outline.iter().map(|&i| kp[i]).sum::<Vector3<f64>>() / outline.len() as f64;
         let palm = outline
@@ -545,5 +546,4 @@ impl Hand {
             phase: self.script.phase(t),
         }
     }
-
 }

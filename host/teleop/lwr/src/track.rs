@@ -79,7 +79,8 @@ pub struct TrackerConfig {
     pub gate_d2: f64,
     /// Frames without a measurement before a marker counts as occluded.
     pub occluded_after: u32,
-    /// The variance at which a marker counts as lost ((30 px)^2 of trace, 450 px^2 a side).
+    /// The variance at which a marker counts as lost, px^2 ((10 px)^2: four frames of process
+    /// noise; the gate of a lost marker stays within 37 px, about two marker spacings).
     pub lost_var_px2: f64,
     /// A fingertip is at most this many times its calibrated image length from its MCP.
     pub tip_reach: f64,
@@ -97,8 +98,8 @@ impl Default for TrackerConfig {
             clutter_prior: 0.2,
             clutter_density: 1.0 / (640.0 * 480.0),
             gate_d2: 13.8,
-            occluded_after: 5,
-            lost_var_px2: 450.0,
+            occluded_after: 3,
+            lost_var_px2: 100.0,
             tip_reach: 1.3,
             seed: 1,
         }
@@ -256,7 +257,10 @@ impl Tracker {
             TrackerKind::Rbmcda => {
                 let reach = self.tip_len_px.map(|l| (cfg.tip_reach * l).max(10.0));
                 for p in &mut self.particles {
-                    update_particle(p, blobs, &cfg, &reach, &mut self.rng);
+                    match cfg.assoc {
+                        Assoc::Sample => update_particle(p, blobs, &cfg, &reach, &mut self.rng),
+                        Assoc::Map => update_particle_map(p, blobs, &cfg, &reach),
+                    }
                 }
                 self.normalise_and_resample();
             }
@@ -268,7 +272,11 @@ impl Tracker {
         }
         for p in &mut self.particles {
             for j in 0..MARKERS {
-                p.missed[j] = if p.taken[j].is_some() { 0 } else { p.missed[j].saturating_add(1) };
+                p.missed[j] = if p.taken[j].is_some() {
+                    0
+                } else {
+                    p.missed[j].saturating_add(1)
+                };
             }
         }
         let best = self
@@ -293,8 +301,16 @@ impl Tracker {
     }
 
     fn normalise_and_resample(&mut self) {
-        let max = self.particles.iter().map(|p| p.log_w).fold(f64::NEG_INFINITY, f64::max);
-        let mut w: Vec<f64> = self.particles.iter().map(|p| (p.log_w - max).exp()).collect();
+        let max = self
+            .particles
+            .iter()
+            .map(|p| p.log_w)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let mut w: Vec<f64> = self
+            .particles
+            .iter()
+            .map(|p| (p.log_w - max).exp())
+            .collect();
         let sum: f64 = w.iter().sum();
         for (p, wi) in self.particles.iter_mut().zip(w.iter_mut()) {
             *wi /= sum;
@@ -340,7 +356,71 @@ fn kf_update(mean: &mut [f64; 2], var: &mut f64, y: [f64; 2], r: f64) {
     *var *= 1.0 - k;
 }
 
-fn update_particle(p: &mut Particle, blobs: &[Blob], cfg: &TrackerConfig, reach: &[f64; 5], rng: &mut Rng) {
+/// The likelihood `(1 - CP) N(y; x_j, P_j + R)` of blob `b` for marker `j` (before the target
+/// prior), 0 outside the gate or out of a fingertip's reach.
+fn marker_likelihood(
+    p: &Particle,
+    j: usize,
+    b: &Blob,
+    cfg: &TrackerConfig,
+    reach: &[f64; 5],
+) -> f64 {
+    let s = p.var[j] + cfg.r_px2;
+    let d2 = ((b.u - p.mean[j][0]).powi(2) + (b.v - p.mean[j][1]).powi(2)) / s;
+    if d2 >= cfg.gate_d2 {
+        return 0.0;
+    }
+    if is_tip(j) {
+        let base = p.mean[mcp_of_tip(j)];
+        if (b.u - base[0]).hypot(b.v - base[1]) > reach[j - 6] {
+            return 0.0;
+        }
+    }
+    (1.0 - cfg.clutter_prior) * (-0.5 * d2).exp() / (std::f64::consts::TAU * s)
+}
+
+/// The most likely hypothesis: every gated (measurement, marker) pair by likelihood, best
+/// first; a pair is taken when both are still free and it beats clutter (the uniform target
+/// prior cancels between the pairs of one frame, so it is left out of the ranking).
+fn update_particle_map(p: &mut Particle, blobs: &[Blob], cfg: &TrackerConfig, reach: &[f64; 5]) {
+    let clutter = cfg.clutter_prior * cfg.clutter_density;
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::with_capacity(blobs.len() * 3);
+    for (m, b) in blobs.iter().enumerate() {
+        for j in 0..MARKERS {
+            let l = marker_likelihood(p, j, b, cfg, reach) / MARKERS as f64;
+            if l > clutter {
+                pairs.push((l, m, j));
+            }
+        }
+    }
+    pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut used = vec![false; blobs.len()];
+    let mut score = 0.0;
+    for (l, m, j) in pairs {
+        if used[m] || p.taken[j].is_some() {
+            continue;
+        }
+        used[m] = true;
+        p.taken[j] = Some(m);
+        kf_update(
+            &mut p.mean[j],
+            &mut p.var[j],
+            [blobs[m].u, blobs[m].v],
+            cfg.r_px2,
+        );
+        score += l.ln();
+    }
+    score += used.iter().filter(|&&u| !u).count() as f64 * clutter.ln();
+    p.log_w += score;
+}
+
+fn update_particle(
+    p: &mut Particle,
+    blobs: &[Blob],
+    cfg: &TrackerConfig,
+    reach: &[f64; 5],
+    rng: &mut Rng,
+) {
     let clutter = cfg.clutter_prior * cfg.clutter_density;
     let mut like = [0.0f64; MARKERS];
     for (m, b) in blobs.iter().enumerate() {
@@ -348,50 +428,28 @@ fn update_particle(p: &mut Particle, blobs: &[Blob], cfg: &TrackerConfig, reach:
         let tp = 1.0 / free;
         let mut total = clutter;
         for j in 0..MARKERS {
-            like[j] = 0.0;
-            if p.taken[j].is_some() {
-                continue;
-            }
-            let s = p.var[j] + cfg.r_px2;
-            let d2 = ((b.u - p.mean[j][0]).powi(2) + (b.v - p.mean[j][1]).powi(2)) / s;
-            if d2 >= cfg.gate_d2 {
-                continue;
-            }
-            if is_tip(j) {
-                let base = p.mean[mcp_of_tip(j)];
-                if (b.u - base[0]).hypot(b.v - base[1]) > reach[j - 6] {
-                    continue;
-                }
-            }
-            like[j] = tp * (1.0 - cfg.clutter_prior) * (-0.5 * d2).exp() / (std::f64::consts::TAU * s);
+            like[j] = if p.taken[j].is_some() {
+                0.0
+            } else {
+                tp * marker_likelihood(p, j, b, cfg, reach)
+            };
             total += like[j];
         }
-        let pick = match cfg.assoc {
-            Assoc::Map => {
-                let (j, l) = like
-                    .iter()
-                    .enumerate()
-                    .max_by(|a, b| a.1.total_cmp(b.1))
-                    .map(|(j, l)| (j, *l))
-                    .unwrap_or((0, 0.0));
-                (l > clutter).then_some(j)
-            }
-            Assoc::Sample => {
-                let mut x = rng.f64() * total - clutter;
-                let mut pick = None;
-                if x >= 0.0 {
-                    for (j, l) in like.iter().enumerate() {
-                        if *l > 0.0 {
-                            pick = Some(j);
-                            x -= l;
-                            if x < 0.0 {
-                                break;
-                            }
+        let pick = {
+            let mut x = rng.f64() * total - clutter;
+            let mut pick = None;
+            if x >= 0.0 {
+                for (j, l) in like.iter().enumerate() {
+                    if *l > 0.0 {
+                        pick = Some(j);
+                        x -= l;
+                        if x < 0.0 {
+                            break;
                         }
                     }
                 }
-                pick
             }
+            pick
         };
         p.log_w += total.ln();
         if let Some(j) = pick {
@@ -407,11 +465,21 @@ fn update_nearest(p: &mut Particle, blobs: &[Blob], cfg: &TrackerConfig) {
         let best = blobs
             .iter()
             .enumerate()
-            .map(|(m, b)| (m, ((b.u - p.mean[j][0]).powi(2) + (b.v - p.mean[j][1]).powi(2)) / s))
+            .map(|(m, b)| {
+                (
+                    m,
+                    ((b.u - p.mean[j][0]).powi(2) + (b.v - p.mean[j][1]).powi(2)) / s,
+                )
+            })
             .filter(|(_, d2)| *d2 < cfg.gate_d2)
             .min_by(|a, b| a.1.total_cmp(&b.1));
         if let Some((m, _)) = best {
-            kf_update(&mut p.mean[j], &mut p.var[j], [blobs[m].u, blobs[m].v], cfg.r_px2);
+            kf_update(
+                &mut p.mean[j],
+                &mut p.var[j],
+                [blobs[m].u, blobs[m].v],
+                cfg.r_px2,
+            );
             p.taken[j] = Some(m);
         }
     }
@@ -455,9 +523,17 @@ pub fn label_open_hand(points: &[[f64; 3]]) -> Result<[usize; MARKERS], LabelErr
     order.sort_by(|&a, &b| s(a).total_cmp(&s(b)));
     let low_gap = s(order[1]) - s(order[0]);
     let high_gap = s(order[MARKERS - 1]) - s(order[MARKERS - 2]);
-    let wrist = if low_gap > high_gap { order[0] } else { order[MARKERS - 1] };
+    let wrist = if low_gap > high_gap {
+        order[0]
+    } else {
+        order[MARKERS - 1]
+    };
     let mut rest: Vec<usize> = (0..MARKERS).filter(|&i| i != wrist).collect();
-    rest.sort_by(|&a, &b| (p[a] - p[wrist]).norm().total_cmp(&(p[b] - p[wrist]).norm()));
+    rest.sort_by(|&a, &b| {
+        (p[a] - p[wrist])
+            .norm()
+            .total_cmp(&(p[b] - p[wrist]).norm())
+    });
     let (mcps, tips) = rest.split_at(5);
     let mcp_pts: Vec<Vector3<f64>> = mcps.iter().map(|&i| p[i]).collect();
     let (mc, row) = pca(&mcp_pts);

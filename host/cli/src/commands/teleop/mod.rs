@@ -4,6 +4,7 @@
 
 pub mod calibrate;
 pub mod go1;
+pub mod lwr;
 pub mod metrics;
 pub mod run;
 pub mod synth;
@@ -23,6 +24,10 @@ pub enum Command {
     /// GRU gestures -> state machine -> Go1, myCobot, LIMO).
     #[command(subcommand)]
     Go1(go1::Go1Command),
+    /// The RGB-D marker arm-and-hand pipeline (blue markers -> particle filter -> 3-D ->
+    /// flexion codes -> KUKA LWR 4+ and DLR/HIT Hand II).
+    #[command(subcommand)]
+    Lwr(lwr::LwrCommand),
 }
 
 /// `inhand teleop uhand ...`.
@@ -89,5 +94,6 @@ pub fn run(c: Command) -> Result<()> {
             UhandCommand::Workspace(a) => workspace::run(a),
         },
         Command::Go1(g) => go1::run(g),
+        Command::Lwr(l) => lwr::run(l),
     }
 }

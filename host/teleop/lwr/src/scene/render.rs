@@ -67,7 +67,13 @@ pub const CROSSING_FRAMES: [[f64; 2]; 2] = [[180.0, 270.0], [500.0, 590.0]];
 impl Distractor {
     /// Centre (px) at frame time `f` (frames, fractional), `None` when it is not there; with
     /// its depth for the crossing ball.
-    pub fn at(&self, f: f64, seed: u64, frame: u32, intr: &Intrinsics) -> Option<([f64; 2], Option<f64>)> {
+    pub fn at(
+        &self,
+        f: f64,
+        seed: u64,
+        frame: u32,
+        intr: &Intrinsics,
+    ) -> Option<([f64; 2], Option<f64>)> {
         match self.kind {
             DistractorKind::Static => Some((self.centre, None)),
             DistractorKind::Flickering => {
@@ -83,18 +89,28 @@ impl Distractor {
                 let r = self.radius_px + 1.0;
                 Some((
                     [
-                        fold(self.centre[0] + self.velocity[0] * f, r, f64::from(intr.width) - 1.0 - r),
-                        fold(self.centre[1] + self.velocity[1] * f, r, f64::from(intr.height) - 1.0 - r),
+                        fold(
+                            self.centre[0] + self.velocity[0] * f,
+                            r,
+                            f64::from(intr.width) - 1.0 - r,
+                        ),
+                        fold(
+                            self.centre[1] + self.velocity[1] * f,
+                            r,
+                            f64::from(intr.height) - 1.0 - r,
+                        ),
                     ],
                     None,
                 ))
             }
-            DistractorKind::Crossing => self.passes.iter().find_map(|&([k0, k1], [u0, u1], v, z)| {
-                (f >= k0 && f < k1).then(|| {
-                    let x = (f - k0) / (k1 - k0);
-                    ([u0 + x * (u1 - u0), v], Some(z))
+            DistractorKind::Crossing => {
+                self.passes.iter().find_map(|&([k0, k1], [u0, u1], v, z)| {
+                    (f >= k0 && f < k1).then(|| {
+                        let x = (f - k0) / (k1 - k0);
+                        ([u0 + x * (u1 - u0), v], Some(z))
+                    })
                 })
-            }),
+            }
         }
     }
 }
@@ -149,8 +165,16 @@ impl Renderer {
         for v in 0..h {
             for u in 0..w {
                 let n = 0.55 + 0.3 * coarse[v * w + u] + 0.15 * fine[v * w + u];
-                let stripe = if (u / 64 + v / 48) % 2 == 0 { 1.0 } else { 0.85 };
-                let base = if u < 110 && v < 220 { [70.0, 66.0, 60.0] } else { [165.0, 140.0, 112.0] };
+                let stripe = if (u / 64 + v / 48) % 2 == 0 {
+                    1.0
+                } else {
+                    0.85
+                };
+                let base = if u < 110 && v < 220 {
+                    [70.0, 66.0, 60.0]
+                } else {
+                    [165.0, 140.0, 112.0]
+                };
                 wall_rgb.push(base.map(|c: f64| (c * n * stripe).clamp(0.0, 255.0) as u8));
                 wall_depth.push(wall_z(u, v, h) as f32);
             }
@@ -181,14 +205,21 @@ impl Renderer {
                 id: 0,
             });
         }
-        let kinds = [DistractorKind::Static, DistractorKind::Moving, DistractorKind::Flickering];
+        let kinds = [
+            DistractorKind::Static,
+            DistractorKind::Moving,
+            DistractorKind::Flickering,
+        ];
         for i in 0..clutter {
             let speed = rng.range_f64(1.0, 4.0);
             let dir = rng.range_f64(0.0, std::f64::consts::TAU);
             distractors.push(Distractor {
                 kind: kinds[i as usize % 3],
                 radius_px: rng.range_f64(2.5, 5.0),
-                centre: [rng.range_f64(20.0, w as f64 - 20.0), rng.range_f64(20.0, h as f64 - 20.0)],
+                centre: [
+                    rng.range_f64(20.0, w as f64 - 20.0),
+                    rng.range_f64(20.0, h as f64 - 20.0),
+                ],
                 velocity: [speed * dir.cos(), speed * dir.sin()],
                 passes: Vec::new(),
                 tint: MARKER_BLUE.map(|c| c * rng.range_f64(0.85, 1.1)),
@@ -225,7 +256,10 @@ impl Renderer {
             }
             let subs: Vec<[f64; 2]> = [-0.5, 0.0, 0.5]
                 .iter()
-                .filter_map(|s| d.at(fk + s * EXPOSURE_S * FPS, self.seed, k, intr).map(|p| p.0))
+                .filter_map(|s| {
+                    d.at(fk + s * EXPOSURE_S * FPS, self.seed, k, intr)
+                        .map(|p| p.0)
+                })
                 .collect();
             disc(intr, &subs, d.radius_px, |i, cov| {
                 if zbuf[i].is_infinite() {
@@ -234,7 +268,10 @@ impl Renderer {
             });
         }
         // Markers, blurred over the exposure, where no nearer surface covers them.
-        let subs: Vec<SceneTruth> = [-0.5, 0.5].iter().map(|s| hand.truth(t + s * EXPOSURE_S)).collect();
+        let subs: Vec<SceneTruth> = [-0.5, 0.5]
+            .iter()
+            .map(|s| hand.truth(t + s * EXPOSURE_S))
+            .collect();
         let mut jitter = Rng::new(mix(mix(self.seed, 0x1e7), u64::from(k)));
         for m in 0..MARKERS {
             let vj = jitter.range_f64(0.9, 1.1);
@@ -247,7 +284,11 @@ impl Renderer {
             });
         }
         // The crossing ball in front of everything.
-        for d in self.distractors.iter().filter(|d| d.kind == DistractorKind::Crossing) {
+        for d in self
+            .distractors
+            .iter()
+            .filter(|d| d.kind == DistractorKind::Crossing)
+        {
             let subs: Vec<([f64; 2], Option<f64>)> = [-0.5, 0.0, 0.5]
                 .iter()
                 .filter_map(|s| d.at(fk + s * EXPOSURE_S * FPS, self.seed, k, intr))
@@ -291,11 +332,22 @@ impl Renderer {
                 let r = rng.u64();
                 let edge = zb.is_finite() && {
                     let near = |j: usize| (zbuf[j].min(self.wall_depth[j]) - zb).abs() > 0.03;
-                    (u > 0 && near(i - 1)) || (u + 1 < w && near(i + 1)) || (v > 0 && near(i - w)) || (v + 1 < h && near(i + w))
+                    (u > 0 && near(i - 1))
+                        || (u + 1 < w && near(i + 1))
+                        || (v > 0 && near(i - w))
+                        || (v + 1 < h && near(i + w))
                 };
-                let z = f64::from(if zb.is_finite() { zb } else { self.wall_depth[i] });
+                let z = f64::from(if zb.is_finite() {
+                    zb
+                } else {
+                    self.wall_depth[i]
+                });
                 let hole = edge && ((r >> 40) & 0xffff) as f64 / 65536.0 < EDGE_HOLE_SHARE;
-                depth.push(if hole { 0 } else { depth_mm(z, approx_normal(r)) });
+                depth.push(if hole {
+                    0
+                } else {
+                    depth_mm(z, approx_normal(r))
+                });
             }
         }
         let frame = Frame {
@@ -319,7 +371,9 @@ fn tri(r: u64) -> f64 {
 
 /// An approximately normal variate (the sum of four 10-bit uniforms, unit variance).
 fn approx_normal(r: u64) -> f64 {
-    let s: f64 = (0..4).map(|i| ((r >> (10 * i)) & 0x3ff) as f64 / 1024.0).sum();
+    let s: f64 = (0..4)
+        .map(|i| ((r >> (10 * i)) & 0x3ff) as f64 / 1024.0)
+        .sum();
     (s - 2.0) * 3f64.sqrt()
 }
 
@@ -349,9 +403,22 @@ fn disc(intr: &Intrinsics, centres: &[[f64; 2]], radius: f64, mut visit: impl Fn
     }
     let (w, h) = (intr.width as i64, intr.height as i64);
     let lo = |i: usize| centres.iter().map(|c| c[i]).fold(f64::INFINITY, f64::min) - radius - 1.0;
-    let hi = |i: usize| centres.iter().map(|c| c[i]).fold(f64::NEG_INFINITY, f64::max) + radius + 1.0;
-    let (u0, u1) = ((lo(0).floor() as i64).max(0), (hi(0).ceil() as i64).min(w - 1));
-    let (v0, v1) = ((lo(1).floor() as i64).max(0), (hi(1).ceil() as i64).min(h - 1));
+    let hi = |i: usize| {
+        centres
+            .iter()
+            .map(|c| c[i])
+            .fold(f64::NEG_INFINITY, f64::max)
+            + radius
+            + 1.0
+    };
+    let (u0, u1) = (
+        (lo(0).floor() as i64).max(0),
+        (hi(0).ceil() as i64).min(w - 1),
+    );
+    let (v0, v1) = (
+        (lo(1).floor() as i64).max(0),
+        (hi(1).ceil() as i64).min(h - 1),
+    );
     let n = centres.len() as f64;
     let r2 = radius * radius;
     for v in v0..=v1 {
@@ -368,7 +435,12 @@ fn disc(intr: &Intrinsics, centres: &[[f64; 2]], radius: f64, mut visit: impl Fn
 }
 
 /// Visit every pixel a marker disc covers at its sub-exposure poses, unoccluded.
-fn marker_disc(intr: &Intrinsics, poses: &[super::MarkerPose; 3], zbuf: &[f32], mut visit: impl FnMut(usize, f64)) {
+fn marker_disc(
+    intr: &Intrinsics,
+    poses: &[super::MarkerPose; 3],
+    zbuf: &[f32],
+    mut visit: impl FnMut(usize, f64),
+) {
     let (w, h) = (intr.width as i64, intr.height as i64);
     let mut box_lo = [f64::INFINITY; 2];
     let mut box_hi = [f64::NEG_INFINITY; 2];
@@ -378,8 +450,14 @@ fn marker_disc(intr: &Intrinsics, poses: &[super::MarkerPose; 3], zbuf: &[f32], 
         box_lo = [box_lo[0].min(u - r), box_lo[1].min(v - r)];
         box_hi = [box_hi[0].max(u + r), box_hi[1].max(v + r)];
     }
-    let (u0, u1) = ((box_lo[0].floor() as i64).max(0), (box_hi[0].ceil() as i64).min(w - 1));
-    let (v0, v1) = ((box_lo[1].floor() as i64).max(0), (box_hi[1].ceil() as i64).min(h - 1));
+    let (u0, u1) = (
+        (box_lo[0].floor() as i64).max(0),
+        (box_hi[0].ceil() as i64).min(w - 1),
+    );
+    let (v0, v1) = (
+        (box_lo[1].floor() as i64).max(0),
+        (box_hi[1].ceil() as i64).min(h - 1),
+    );
     for v in v0..=v1 {
         for u in u0..=u1 {
             let i = v as usize * w as usize + u as usize;
@@ -408,7 +486,12 @@ fn marker_disc(intr: &Intrinsics, poses: &[super::MarkerPose; 3], zbuf: &[f32], 
 
 /// The depth `t` (the ray has `dir.z = 1`) at which the ray enters the capsule `a`-`b` of
 /// radius `r`, with the outward normal there.
-pub fn ray_capsule(d: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>, r: f64) -> Option<(f64, Vector3<f64>)> {
+pub fn ray_capsule(
+    d: &Vector3<f64>,
+    a: &Vector3<f64>,
+    b: &Vector3<f64>,
+    r: f64,
+) -> Option<(f64, Vector3<f64>)> {
     let ba = b - a;
     let oa = -a;
     let baba = ba.dot(&ba);
@@ -517,7 +600,9 @@ fn inside(poly: &[[f64; 2]], p: [f64; 2]) -> bool {
     let n = poly.len();
     for i in 0..n {
         let (a, b) = (poly[i], poly[(i + n - 1) % n]);
-        if (a[1] > p[1]) != (b[1] > p[1]) && p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0] {
+        if (a[1] > p[1]) != (b[1] > p[1])
+            && p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0]
+        {
             c = !c;
         }
     }

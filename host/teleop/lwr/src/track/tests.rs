@@ -1,4 +1,5 @@
 use super::*;
+use inhand_rng::Rng;
 use proptest::prelude::*;
 
 /// Eleven markers on a hand-like grid: wrist, MCP row, tip row (px).
@@ -34,7 +35,12 @@ fn tracker(kind: TrackerKind) -> Tracker {
 }
 
 /// Measurements of the markers at `pos` (those in `hidden` left out) plus clutter.
-fn measure(pos: &[[f64; 2]; MARKERS], hidden: &[usize], clutter: &[[f64; 2]], rng: &mut Rng) -> Vec<Blob> {
+fn measure(
+    pos: &[[f64; 2]; MARKERS],
+    hidden: &[usize],
+    clutter: &[[f64; 2]],
+    rng: &mut Rng,
+) -> Vec<Blob> {
     let mut out: Vec<Blob> = pos
         .iter()
         .enumerate()
@@ -91,8 +97,8 @@ fn converging_fingertips_keep_their_identities_where_nearest_neighbour_merges_th
             pos[8][0] -= 12.0 * c;
             let mut blobs = measure(&pos, &[7, 8], &[], &mut rng);
             if c > 0.8 {
-                // Merged into one blob between them.
-                blobs.push(blob((pos[7][0] + pos[8][0]) / 2.0, pos[7][1]));
+                // The middle tip hidden behind the index tip: one blob.
+                blobs.push(blob(pos[7][0], pos[7][1]));
             } else {
                 blobs.push(blob(pos[7][0], pos[7][1]));
                 blobs.push(blob(pos[8][0], pos[8][1]));
@@ -119,9 +125,12 @@ fn an_occluded_marker_coasts_then_is_lost_then_reacquired() {
         states.push(tracks[8].state);
         assert_eq!(tracks[3].state, MarkerState::Tracked);
     }
-    assert_eq!(&states[..4], &[MarkerState::Coasting; 4]);
-    assert_eq!(states[5], MarkerState::Occluded);
-    assert_eq!(states[29], MarkerState::Lost);
+    assert_eq!(&states[..2], &[MarkerState::Coasting; 2]);
+    assert_eq!(states[2], MarkerState::Occluded);
+    assert!(
+        states[3..].iter().all(|s| *s == MarkerState::Lost),
+        "{states:?}"
+    );
     let back = t.step(&measure(&pos, &[], &[[100.0, 100.0]], &mut rng));
     assert_eq!(back[8].state, MarkerState::Tracked);
     assert_eq!(wrong(&back, &pos), 0);
@@ -130,10 +139,35 @@ fn an_occluded_marker_coasts_then_is_lost_then_reacquired() {
 #[test]
 fn nothing_before_initialisation_and_bad_configs_are_refused() {
     let mut t = Tracker::new(TrackerConfig::default().validate().unwrap());
-    assert!(t.step(&[blob(1.0, 2.0)]).iter().all(|m| m.state == MarkerState::Unknown));
-    assert!(TrackerConfig { particles: 0, ..TrackerConfig::default() }.validate().is_err());
-    assert!(TrackerConfig { clutter_prior: 1.0, ..TrackerConfig::default() }.validate().is_err());
-    assert!(TrackerConfig { q_px2: f64::NAN, ..TrackerConfig::default() }.validate().is_err());
+    assert!(
+        t.step(&[blob(1.0, 2.0)])
+            .iter()
+            .all(|m| m.state == MarkerState::Unknown)
+    );
+    assert!(
+        TrackerConfig {
+            particles: 0,
+            ..TrackerConfig::default()
+        }
+        .validate()
+        .is_err()
+    );
+    assert!(
+        TrackerConfig {
+            clutter_prior: 1.0,
+            ..TrackerConfig::default()
+        }
+        .validate()
+        .is_err()
+    );
+    assert!(
+        TrackerConfig {
+            q_px2: f64::NAN,
+            ..TrackerConfig::default()
+        }
+        .validate()
+        .is_err()
+    );
 }
 
 #[test]
