@@ -244,11 +244,11 @@ impl CameraSide {
         }
         let blobs = self.detector.detect(frame)?;
         let mut lost_now = false;
-        if !self.tracker.is_initialised() {
-            if let Some(pixels) = self.label(frame, &blobs) {
-                self.tracker.initialise(pixels);
-                self.lifter.reset();
-            }
+        if !self.tracker.is_initialised()
+            && let Some(pixels) = self.label(frame, &blobs)
+        {
+            self.tracker.initialise(pixels);
+            self.lifter.reset();
         }
         let tracks = self.tracker.step(&blobs);
         let lifted = self.lifter.lift(frame, &tracks);

@@ -170,6 +170,7 @@ pub fn quantile(sorted: &[f64], q: f64) -> f64 {
 }
 
 /// Score a run.
+#[allow(clippy::needless_range_loop)] // the per-marker arrays of truth and estimate, side by side
 pub fn evaluate(frames: &[Scored], intr: &Intrinsics) -> Evaluation {
     let mut all = Vec::new();
     let (mut tips, mut mcps, mut wrist) = (Vec::new(), Vec::new(), Vec::new());

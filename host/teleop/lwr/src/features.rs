@@ -179,6 +179,7 @@ impl FlexFeatures {
     }
 
     /// This frame's bits (`None` before calibration).
+    #[allow(clippy::needless_range_loop)] // lengths, calibration, bits and pending, per finger
     pub fn update(&mut self, points: &[Option<[f64; 3]>; MARKERS]) -> Option<FlexBits> {
         let cal = self.calibration?;
         let l = lengths(points);
@@ -296,8 +297,8 @@ mod tests {
             f.update(&fist);
         }
         let mut gone = fist;
-        for t in 6..11 {
-            gone[t] = None;
+        for g in gone.iter_mut().skip(6) {
+            *g = None;
         }
         for _ in 0..30 {
             assert_eq!(f.update(&gone).unwrap().code(), "11111");

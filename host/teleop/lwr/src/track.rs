@@ -427,13 +427,13 @@ fn update_particle(
         let free = p.taken.iter().filter(|t| t.is_none()).count().max(1) as f64;
         let tp = 1.0 / free;
         let mut total = clutter;
-        for j in 0..MARKERS {
-            like[j] = if p.taken[j].is_some() {
+        for (j, l) in like.iter_mut().enumerate() {
+            *l = if p.taken[j].is_some() {
                 0.0
             } else {
                 tp * marker_likelihood(p, j, b, cfg, reach)
             };
-            total += like[j];
+            total += *l;
         }
         let pick = {
             let mut x = rng.f64() * total - clutter;
