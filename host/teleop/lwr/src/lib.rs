@@ -5,11 +5,19 @@
 //! KUKA LWR 4+ through geometric IK behind an FRI-like loop, and a DLR/HIT Hand II closes the
 //! grasp from a grasp database.
 
+pub mod camera;
 pub mod code;
 pub mod command;
+pub mod detect;
+pub mod eval;
+pub mod features;
 pub mod fri;
 pub mod hand;
 pub mod ik;
+pub mod lift;
 pub mod mapping;
+pub mod recording;
 pub mod robot_pc;
+pub mod scene;
 pub mod t2cmd;
+pub mod track;

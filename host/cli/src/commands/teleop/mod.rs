@@ -4,8 +4,8 @@
 
 pub mod calibrate;
 pub mod go1;
-pub mod lwr;
 pub mod highspeed;
+pub mod lwr;
 pub mod metrics;
 pub mod run;
 pub mod synth;

@@ -1,8 +1,11 @@
 //! `inhand teleop lwr ...`: the RGB-D marker pipeline of the arm-and-hand paper
-//! (`docs/teleop/lwr.md`): the KUKA LWR 4+ and the DLR/HIT Hand II on the robot PC's side.
+//! (`docs/teleop/lwr.md`): the camera side (a synthetic recording, the tracker on a recording,
+//! the accuracy against the reference) and the robot PC's side (the KUKA LWR 4+ and the DLR/HIT
+//! Hand II).
 
 pub mod hand;
 pub mod reach;
+pub mod vision;
 
 use anyhow::Result;
 
@@ -15,11 +18,22 @@ pub enum LwrCommand {
     /// Fig. 5/6, the robot side: a scripted wrist reach through T2CMD, mapping, IK and the
     /// FRI-like loop into the simulated LWR; the end effector against the mapped wrist.
     Reach(reach::Args),
+    /// Write a synthetic RGB-D recording (frames, intrinsics, the 60 Hz reference, labels).
+    Synth(vision::SynthArgs),
+    /// Run detection, tracking, 3-D lifting and the flexion bits over a recording (ours or
+    /// yours, in the same layout).
+    Track(vision::TrackArgs),
+    /// The marker accuracy against the reference (the paper's Fig. 4), MOTA/MOTP and identity
+    /// switches, mean +- SD over three seeded repetitions.
+    Eval(vision::EvalArgs),
 }
 
 pub fn run(c: LwrCommand) -> Result<()> {
     match c {
         LwrCommand::Hand(a) => hand::run(a),
         LwrCommand::Reach(a) => reach::run(a),
+        LwrCommand::Synth(a) => vision::synth(a),
+        LwrCommand::Track(a) => vision::track(a),
+        LwrCommand::Eval(a) => vision::eval(a),
     }
 }
