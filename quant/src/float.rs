@@ -243,6 +243,138 @@ pub(crate) fn conv3x3<T: Real>(
     out
 }
 
+/// Output positions of one strip of the fast float convolution.
+const STRIP: usize = 16;
+
+/// Output features the fast float convolution computes together over one strip.
+const BLOCK: usize = 6;
+
+/// The float32 3x3 convolution of the reference, fast: the same products and sums in the same
+/// order for every output value (the bias, then `acc + w * x` for input feature after input
+/// feature, tap after tap, each product rounded before its sum, never fused), so it equals
+/// [`conv3x3`] bit for bit. Each input plane is zero-padded once and flattened with rows of
+/// `pw = w + 2`, so output position `i = y * pw + x` reads tap `(ky, kx)` at `i + ky * pw + kx`;
+/// a strip of 16 positions keeps the sums of up to six output features while every (feature,
+/// tap) window is loaded once. On x86-64 with AVX2 the same code is compiled for AVX2.
+pub(crate) fn conv3x3_f32(input: &Tensor3<f32>, p: &ConvParams, cout: usize) -> Tensor3<f32> {
+    let s = input.shape();
+    let mut out = Tensor3::zeros(Shape::new(cout, s.h, s.w));
+    if cout == 0 || s.h == 0 || s.w == 0 {
+        return out;
+    }
+    let pw = s.w + 2;
+    let n = (s.h * pw).div_ceil(STRIP) * STRIP;
+    let plane = n + 2 * pw + 2;
+    let mut padded = vec![0f32; s.c * plane];
+    for c in 0..s.c {
+        for y in 0..s.h {
+            let dst = c * plane + (y + 1) * pw + 1;
+            padded[dst..dst + s.w].copy_from_slice(&input.plane(c)[y * s.w..(y + 1) * s.w]);
+        }
+    }
+    // Weight of (input feature, tap, output feature) at `(c * 9 + t) * cout + o`.
+    let mut weights = vec![0f32; s.c * TAPS * cout];
+    for o in 0..cout {
+        for c in 0..s.c {
+            for t in 0..TAPS {
+                weights[(c * TAPS + t) * cout + o] = p.weight[(o * s.c + c) * TAPS + t];
+            }
+        }
+    }
+    let x = FlatF32 {
+        data: &padded,
+        weights: &weights,
+        bias: &p.bias,
+        c: s.c,
+        cout,
+        pw,
+        plane,
+        n,
+    };
+    let mut flat = vec![0f32; cout * n];
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        unsafe { blocks_avx2(&x, &mut flat) };
+    } else {
+        blocks(&x, &mut flat);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    blocks(&x, &mut flat);
+    for o in 0..cout {
+        let src = &flat[o * n..(o + 1) * n];
+        for (row, r) in out.plane_mut(o).chunks_exact_mut(s.w).zip(src.chunks(pw)) {
+            row.copy_from_slice(&r[..s.w]);
+        }
+    }
+    out
+}
+
+/// The padded, flattened input and the reordered weights of one fast float convolution.
+struct FlatF32<'a> {
+    data: &'a [f32],
+    weights: &'a [f32],
+    bias: &'a [f32],
+    c: usize,
+    cout: usize,
+    pw: usize,
+    /// Values of one padded plane.
+    plane: usize,
+    /// Output positions: `h * pw` rounded up to whole strips.
+    n: usize,
+}
+
+/// [`blocks`] compiled for AVX2 (the same operations, eight lanes wide).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn blocks_avx2(x: &FlatF32, out: &mut [f32]) {
+    blocks(x, out)
+}
+
+#[inline(always)]
+fn blocks(x: &FlatF32, out: &mut [f32]) {
+    let mut o0 = 0;
+    while o0 < x.cout {
+        let o = BLOCK.min(x.cout - o0);
+        match o {
+            1 => block::<1>(x, o0, out),
+            2 => block::<2>(x, o0, out),
+            3 => block::<3>(x, o0, out),
+            4 => block::<4>(x, o0, out),
+            5 => block::<5>(x, o0, out),
+            _ => block::<BLOCK>(x, o0, out),
+        }
+        o0 += o;
+    }
+}
+
+/// Output features `o0..o0 + O` over every strip.
+#[inline(always)]
+fn block<const O: usize>(x: &FlatF32, o0: usize, out: &mut [f32]) {
+    let taps: [usize; TAPS] = std::array::from_fn(|t| (t / 3) * x.pw + t % 3);
+    for i0 in (0..x.n).step_by(STRIP) {
+        let mut acc: [[f32; STRIP]; O] = std::array::from_fn(|o| [x.bias[o0 + o]; STRIP]);
+        for c in 0..x.c {
+            for (t, &off) in taps.iter().enumerate() {
+                let src: &[f32; STRIP] = x.data[c * x.plane + i0 + off..][..STRIP]
+                    .try_into()
+                    .expect("planes hold the farthest tap of the last strip");
+                let k: &[f32; O] = x.weights[(c * TAPS + t) * x.cout + o0..][..O]
+                    .try_into()
+                    .expect("weights of every (feature, tap, output)");
+                for (acc, &k) in acc.iter_mut().zip(k) {
+                    for (a, &v) in acc.iter_mut().zip(src) {
+                        *a += k * v;
+                    }
+                }
+            }
+        }
+        for (o, acc) in acc.iter().enumerate() {
+            out[(o0 + o) * x.n + i0..][..STRIP].copy_from_slice(acc);
+        }
+    }
+}
+
 /// Every layer's output of the float32 reference, in program order (nine maps; the last is
 /// the logit).
 #[derive(Clone, Debug)]
@@ -282,14 +414,7 @@ pub fn infer(weights: &FloatWeights, image: &Tensor3<u8>) -> Result<FloatOutputs
     for layer in net.layers() {
         x = match layer.kind {
             LayerKind::Conv { index, relu } => {
-                let p = &weights.convs[index];
-                let cin = layer.input.c;
-                let mut y = conv3x3(
-                    &x,
-                    layer.output.c,
-                    |o, c, tap| p.weight[(o * cin + c) * TAPS + tap],
-                    |o| p.bias[o],
-                );
+                let mut y = conv3x3_f32(&x, &weights.convs[index], layer.output.c);
                 // Checked before the ReLU, whose `max(0.0)` would turn a NaN (inf - inf) into
                 // 0; pooling and upsampling only copy values, so they add none.
                 if let Some(i) = y.data().iter().position(|v| !v.is_finite()) {
@@ -313,4 +438,63 @@ pub fn infer(weights: &FloatWeights, image: &Tensor3<u8>) -> Result<FloatOutputs
         layers.push(x.clone());
     }
     Ok(FloatOutputs { layers })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    use inhand_tests::SplitMix as Rng;
+    use proptest::prelude::*;
+
+    /// A value of the kinds float maps and weights hold: ordinary, zero of both signs, tiny,
+    /// and large.
+    fn value(rng: &mut Rng) -> f32 {
+        match rng.next_u64() % 8 {
+            0 => 0.0,
+            1 => -0.0,
+            2 => rng.unit() * 1e-30,
+            3 => rng.unit() * 1e6,
+            _ => rng.unit(),
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig {
+            cases: 200,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0xf1a7),
+            ..ProptestConfig::default()
+        })]
+
+        /// The fast float convolution equals the plain one bit for bit (compared as bits, so
+        /// the sign of zero counts too) on random shapes, weights, biases and inputs.
+        #[test]
+        fn fast_conv_equals_the_plain_one(
+            seed in any::<u64>(),
+            c in 0usize..=12,
+            h in 1usize..12,
+            w in 1usize..40,
+            cout in 0usize..14,
+        ) {
+            let mut rng = Rng(seed);
+            let shape = Shape::new(c, h, w);
+            let input =
+                Tensor3::from_vec(shape, (0..shape.len()).map(|_| value(&mut rng)).collect())
+                    .unwrap();
+            let p = ConvParams {
+                weight: (0..cout * c * TAPS).map(|_| value(&mut rng)).collect(),
+                bias: (0..cout).map(|_| value(&mut rng)).collect(),
+            };
+            let plain = conv3x3(
+                &input,
+                cout,
+                |o, ch, t| p.weight[(o * c + ch) * TAPS + t],
+                |o| p.bias[o],
+            );
+            let fast = conv3x3_f32(&input, &p, cout);
+            prop_assert_eq!(fast.shape(), plain.shape());
+            let bits = |t: &Tensor3<f32>| t.data().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            prop_assert_eq!(bits(&fast), bits(&plain));
+        }
+    }
 }

@@ -98,87 +98,176 @@ impl GoldenOutputs {
     }
 }
 
-/// Output pixels computed together: the accumulators of one strip stay in registers while
-/// every (input-feature pair, tap) is added to them.
-const STRIP: usize = 32;
+/// Output positions of one strip: two vectors of eight i32 accumulators per output feature.
+const STRIP: usize = 16;
+
+/// Output features computed together over one strip: each (feature pair, tap) window is
+/// loaded once and multiplied by the weights of all of them.
+const BLOCK: usize = 6;
 
 /// Pre-activation integer output of one convolution: `acc >> out_shift` before clamping, for
 /// every output feature (the quantizer counts saturation on it). A map of more than
 /// [`LANES`] features, more than the records hold, is an error.
 pub fn conv_pre_activation(input: &Tensor3<u8>, records: &[WeightRecord]) -> Result<Tensor3<i32>> {
-    let s = input.shape();
-    if s.c > LANES {
-        return Err(QuantError::Shape {
-            what: "convolution input",
-            detail: format!("{} features, the records hold {LANES}", s.c),
-        });
-    }
-    Ok(conv_with(Kernel::detect(), input, records))
-}
-
-/// [`conv_pre_activation`] with a chosen kernel (the unit tests run every available one); the
-/// input has at most [`LANES`] features.
-fn conv_with(kernel: Kernel, input: &Tensor3<u8>, records: &[WeightRecord]) -> Tensor3<i32> {
+    check_lanes(input)?;
     let s = input.shape();
     let mut out = Tensor3::zeros(Shape::new(records.len(), s.h, s.w));
-    if out.data().is_empty() {
-        return out;
-    }
-    let pairs = PairedInput::new(input);
-    let mut weights = vec![0u32; pairs.np * TAPS];
+    conv_into(Kernel::detect(), input, records, |o, flat, pw| {
+        compact(flat, pw, out.plane_mut(o), |v| v)
+    });
+    Ok(out)
+}
+
+/// [`conv_pre_activation`] computed literally, one output value at a time, as design.md
+/// section 3 writes it (i64 sums, zero padding by bounds tests): the reference the fast path is
+/// tested against.
+pub fn conv_pre_activation_reference(
+    input: &Tensor3<u8>,
+    records: &[WeightRecord],
+) -> Result<Tensor3<i32>> {
+    check_lanes(input)?;
+    let s = input.shape();
+    let mut out = Tensor3::zeros(Shape::new(records.len(), s.h, s.w));
     for (o, r) in records.iter().enumerate() {
-        // Weight pairs: `w(2p, t)` in the low half, `w(2p + 1, t)` in the high half (0 for the
-        // odd feature past the map's last one), the operand of one pmaddwd.
-        for p in 0..pairs.np {
-            for t in 0..TAPS {
-                let lo = r.weight(2 * p, t) as i16 as u16 as u32;
-                let hi = if 2 * p + 1 < s.c {
-                    r.weight(2 * p + 1, t) as i16 as u16 as u32
-                } else {
-                    0
-                };
-                weights[p * TAPS + t] = lo | hi << 16;
-            }
-        }
         let round = if r.out_shift > 0 {
-            1i32 << (r.out_shift - 1)
+            1i64 << (r.out_shift - 1)
         } else {
             0
         };
-        let feature = Feature {
-            weights: &weights,
-            init: ((r.bias as i32) << r.bias_shift) + round,
-            shift: r.out_shift as u32,
-        };
-        kernel.run(&pairs, &feature, out.plane_mut(o));
+        for y in 0..s.h {
+            for x in 0..s.w {
+                let mut acc = ((r.bias as i64) << r.bias_shift) + round;
+                for c in 0..s.c {
+                    for t in 0..TAPS {
+                        let (iy, ix) = (y + t / 3, x + t % 3);
+                        if (1..=s.h).contains(&iy) && (1..=s.w).contains(&ix) {
+                            acc += r.weight(c, t) as i64 * input.get(c, iy - 1, ix - 1) as i64;
+                        }
+                    }
+                }
+                out.set(o, y, x, (acc >> r.out_shift) as i32);
+            }
+        }
     }
-    out
+    Ok(out)
 }
 
-/// One output feature as the kernels take it.
-struct Feature<'a> {
-    /// Packed weight pair of each (pair, tap), index `p * 9 + t`.
-    weights: &'a [u32],
-    /// `(bias << bias_shift) + rounding constant`.
-    init: i32,
-    shift: u32,
+fn check_lanes(input: &Tensor3<u8>) -> Result<()> {
+    let c = input.shape().c;
+    if c > LANES {
+        return Err(QuantError::Shape {
+            what: "convolution input",
+            detail: format!("{c} features, the records hold {LANES}"),
+        });
+    }
+    Ok(())
 }
 
-/// The input of one convolution as i16 feature pairs interleaved per pixel:
-/// `data[((p * (h + 2) + y) * pw + x) * 2 + j]` is feature `2p + j` at padded position `(y, x)`.
-/// Rows have one zero pixel of padding on each side and more on the right up to a whole number
-/// of strips, so every tap of every strip reads inside the buffer and the padding supplies the
-/// zeros of design.md section 3.
+/// Copy the map out of a flat plane with rows of `pw` positions, `pw - 2` of them pixels (the
+/// last two of each row are the strip's positions over the padding), converting each value.
+fn compact<T>(flat: &[i32], pw: usize, dst: &mut [T], f: impl Fn(i32) -> T) {
+    for (row, src) in dst.chunks_exact_mut(pw - 2).zip(flat.chunks(pw)) {
+        for (d, &v) in row.iter_mut().zip(src) {
+            *d = f(v);
+        }
+    }
+}
+
+/// Run one convolution with `kernel` (the unit tests run every available one) on an input of
+/// at most [`LANES`] features and hand each output feature's flat plane of shifted sums to
+/// `emit(feature, plane, row_length)`.
+fn conv_into(
+    kernel: Kernel,
+    input: &Tensor3<u8>,
+    records: &[WeightRecord],
+    mut emit: impl FnMut(usize, &[i32], usize),
+) {
+    let s = input.shape();
+    if records.is_empty() || s.h == 0 || s.w == 0 {
+        return;
+    }
+    let x = PairedInput::new(input);
+    let w = PackedWeights::new(records, s.c, x.np);
+    let mut flat = vec![0i32; records.len() * x.n];
+    let mut o0 = 0;
+    while o0 < records.len() {
+        let o = BLOCK.min(records.len() - o0);
+        let out = &mut flat[o0 * x.n..(o0 + o) * x.n];
+        kernel.run(&x, &w, o0, o, out);
+        o0 += o;
+    }
+    for o in 0..records.len() {
+        emit(o, &flat[o * x.n..(o + 1) * x.n], x.pw);
+    }
+}
+
+/// The records of one convolution as the kernels take them.
+struct PackedWeights {
+    /// Weight pair of each (input pair, tap, output feature) at `(p * 9 + t) * cout + o`:
+    /// `w(2p, t)` in the low half, `w(2p + 1, t)` in the high half (0 for the odd feature past
+    /// the map's last one), the operand of one pmaddwd.
+    pairs: Vec<u32>,
+    cout: usize,
+    /// `(bias << bias_shift) + rounding constant` per output feature.
+    init: Vec<i32>,
+    /// `out_shift` per output feature.
+    shift: Vec<u32>,
+}
+
+impl PackedWeights {
+    fn new(records: &[WeightRecord], cin: usize, np: usize) -> Self {
+        let cout = records.len();
+        let mut pairs = vec![0u32; np * TAPS * cout];
+        for (o, r) in records.iter().enumerate() {
+            for p in 0..np {
+                for t in 0..TAPS {
+                    let lo = r.weight(2 * p, t) as i16 as u16 as u32;
+                    let hi = if 2 * p + 1 < cin {
+                        r.weight(2 * p + 1, t) as i16 as u16 as u32
+                    } else {
+                        0
+                    };
+                    pairs[(p * TAPS + t) * cout + o] = lo | hi << 16;
+                }
+            }
+        }
+        let init = records
+            .iter()
+            .map(|r| {
+                let round = if r.out_shift > 0 {
+                    1i32 << (r.out_shift - 1)
+                } else {
+                    0
+                };
+                ((r.bias as i32) << r.bias_shift) + round
+            })
+            .collect();
+        Self {
+            pairs,
+            cout,
+            init,
+            shift: records.iter().map(|r| r.out_shift as u32).collect(),
+        }
+    }
+}
+
+/// The input of one convolution as i16 feature pairs interleaved per position, each pair's
+/// zero-padded `(h + 2) x pw` plane flattened: `data[(p * plane + (y + 1) * pw + x + 1) * 2 + j]`
+/// is feature `2p + j` at pixel `(y, x)`, with `pw = w + 2`. Output position `i = y * pw + x`
+/// then reads tap `(ky, kx)` at `i + ky * pw + kx` of every plane, so the whole map is one run of
+/// `n` positions (`h * pw` rounded up to whole strips); the positions over the padding columns
+/// compute values nobody reads. Each plane has room for the last strip's farthest tap, and the
+/// zeros around the image are the zero padding of design.md section 3.
 struct PairedInput {
     data: Vec<i16>,
-    h: usize,
-    w: usize,
     /// Feature pairs (`ceil(C / 2)`).
     np: usize,
-    /// Padded row length in pixels.
+    /// Padded row length in positions.
     pw: usize,
-    /// i16 values of one pair's padded plane.
+    /// Positions of one pair's plane.
     plane: usize,
+    /// Output positions computed: `h * pw` rounded up to a whole number of strips.
+    n: usize,
 }
 
 impl PairedInput {
@@ -186,67 +275,39 @@ impl PairedInput {
         let s = input.shape();
         let (h, w) = (s.h, s.w);
         let np = s.c.div_ceil(2);
-        let pw = w.div_ceil(STRIP) * STRIP + 2;
-        let plane = (h + 2) * pw * 2;
-        let mut data = vec![0i16; np * plane];
+        let pw = w + 2;
+        let n = (h * pw).div_ceil(STRIP) * STRIP;
+        let plane = n + 2 * pw + 2;
+        let mut data = vec![0i16; np * plane * 2];
         for c in 0..s.c {
             let src = input.plane(c);
             for y in 0..h {
-                let dst = (c / 2) * plane + ((y + 1) * pw + 1) * 2 + c % 2;
-                for (x, &v) in src[y * w..(y + 1) * w].iter().enumerate() {
-                    data[dst + 2 * x] = v as i16;
+                let dst = (c / 2) * plane * 2 + ((y + 1) * pw + 1) * 2 + c % 2;
+                let row = &mut data[dst..dst + 2 * w];
+                for (d, &v) in row.iter_mut().step_by(2).zip(&src[y * w..(y + 1) * w]) {
+                    *d = v as i16;
                 }
             }
         }
         Self {
             data,
-            h,
-            w,
             np,
             pw,
             plane,
+            n,
         }
     }
 
-    /// The `2 * STRIP` interleaved values under tap `t` of pair `p` for the strip at `(y, x0)`.
-    #[inline(always)]
-    fn window(&self, p: usize, t: usize, y: usize, x0: usize) -> &[i16; 2 * STRIP] {
-        let at = p * self.plane + ((y + t / 3) * self.pw + x0 + t % 3) * 2;
-        self.data[at..at + 2 * STRIP]
-            .try_into()
-            .expect("padded rows hold every strip")
-    }
-
-    /// Offset (in i16) of tap `t`'s window from the strip's own position, `(ky * pw + kx) * 2`.
-    #[cfg(target_arch = "x86_64")]
+    /// Offset (in positions) of tap `t` from the output position, `ky * pw + kx`.
     fn tap_offsets(&self) -> [usize; TAPS] {
-        std::array::from_fn(|t| ((t / 3) * self.pw + t % 3) * 2)
-    }
-
-    /// Offset (in i16) of the strip at `(y, x0)` in pair 0: its tap (0, 0) window starts there.
-    #[cfg(target_arch = "x86_64")]
-    fn strip_offset(&self, y: usize, x0: usize) -> usize {
-        (y * self.pw + x0) * 2
-    }
-
-    /// Shift the strip at `(y, x0)` and store its pixels inside the map.
-    #[inline(always)]
-    fn store(&self, plane: &mut [i32], y: usize, x0: usize, acc: [i32; STRIP], shift: u32) {
-        let n = STRIP.min(self.w - x0);
-        let row = &mut plane[y * self.w + x0..y * self.w + x0 + n];
-        for (d, a) in row.iter_mut().zip(acc) {
-            *d = a >> shift;
-        }
+        std::array::from_fn(|t| (t / 3) * self.pw + t % 3)
     }
 }
 
-/// The strip kernels: the same sums, in plain Rust or with x86 multiply-add instructions.
+/// The block kernels: the same sums, in plain Rust or with AVX2 multiply-adds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Kernel {
-    #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
     Portable,
-    #[cfg(target_arch = "x86_64")]
-    Sse2,
     #[cfg(target_arch = "x86_64")]
     Avx2,
 }
@@ -255,46 +316,61 @@ impl Kernel {
     /// The fastest kernel this CPU runs.
     fn detect() -> Self {
         #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                Kernel::Avx2
-            } else {
-                Kernel::Sse2
-            }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return Kernel::Avx2;
         }
-        #[cfg(not(target_arch = "x86_64"))]
         Kernel::Portable
     }
 
-    fn run(self, x: &PairedInput, f: &Feature, plane: &mut [i32]) {
+    /// Output features `o0..o0 + o` (`o <= BLOCK`) into `out`, their flat planes of `x.n`.
+    fn run(self, x: &PairedInput, w: &PackedWeights, o0: usize, o: usize, out: &mut [i32]) {
+        macro_rules! dispatch {
+            ($f:ident) => {
+                match o {
+                    1 => $f::<1>(x, w, o0, out),
+                    2 => $f::<2>(x, w, o0, out),
+                    3 => $f::<3>(x, w, o0, out),
+                    4 => $f::<4>(x, w, o0, out),
+                    5 => $f::<5>(x, w, o0, out),
+                    _ => $f::<BLOCK>(x, w, o0, out),
+                }
+            };
+        }
         match self {
-            Kernel::Portable => plane_portable(x, f, plane),
-            // SAFETY: SSE2 is part of the x86-64 baseline.
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Sse2 => unsafe { x86::plane_sse2(x, f, plane) },
+            Kernel::Portable => dispatch!(block_portable),
             // SAFETY: `detect` (or the test that chose it) saw AVX2 on this CPU.
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => unsafe { x86::plane_avx2(x, f, plane) },
+            Kernel::Avx2 => {
+                use x86::block_avx2;
+                unsafe { dispatch!(block_avx2) }
+            }
         }
     }
 }
 
-/// One output feature in plain Rust.
-fn plane_portable(x: &PairedInput, f: &Feature, plane: &mut [i32]) {
-    for y in 0..x.h {
-        for x0 in (0..x.w).step_by(STRIP) {
-            let mut acc = [f.init; STRIP];
-            for p in 0..x.np {
-                for t in 0..TAPS {
-                    let k = f.weights[p * TAPS + t];
+/// `O` output features over every strip, in plain Rust.
+fn block_portable<const O: usize>(x: &PairedInput, w: &PackedWeights, o0: usize, out: &mut [i32]) {
+    let taps = x.tap_offsets();
+    for i0 in (0..x.n).step_by(STRIP) {
+        let mut acc: [[i32; STRIP]; O] = std::array::from_fn(|o| [w.init[o0 + o]; STRIP]);
+        for p in 0..x.np {
+            for (t, &off) in taps.iter().enumerate() {
+                let at = (p * x.plane + i0 + off) * 2;
+                let src = &x.data[at..at + 2 * STRIP];
+                let k = &w.pairs[(p * TAPS + t) * w.cout + o0..][..O];
+                for (acc, &k) in acc.iter_mut().zip(k) {
                     let (k0, k1) = (k as u16 as i16 as i32, (k >> 16) as u16 as i16 as i32);
-                    let src = x.window(p, t, y, x0);
-                    for (i, a) in acc.iter_mut().enumerate() {
-                        *a += src[2 * i] as i32 * k0 + src[2 * i + 1] as i32 * k1;
+                    for (a, v) in acc.iter_mut().zip(src.chunks_exact(2)) {
+                        *a += v[0] as i32 * k0 + v[1] as i32 * k1;
                     }
                 }
             }
-            x.store(plane, y, x0, acc, f.shift);
+        }
+        for (o, acc) in acc.iter().enumerate() {
+            let dst = &mut out[o * x.n + i0..][..STRIP];
+            for (d, &a) in dst.iter_mut().zip(acc) {
+                *d = a >> w.shift[o0 + o];
+            }
         }
     }
 }
@@ -306,88 +382,64 @@ fn plane_portable(x: &PairedInput, f: &Feature, plane: &mut [i32]) {
 mod x86 {
     use std::arch::x86_64::*;
 
-    use super::{Feature, PairedInput, STRIP, TAPS};
+    use super::{PackedWeights, PairedInput, STRIP, TAPS};
 
-    /// Check once per feature what the raw loads below rely on: every window of every strip
-    /// (last pair, last row, last strip, tap (2, 2), all `2 * STRIP` values) lies inside the
-    /// buffer. By construction it does: rows `y + ky <= h + 1` of `h + 2`, columns
-    /// `x0 + kx + STRIP - 1 <= pw - 1`.
-    fn check_bounds(x: &PairedInput, f: &Feature) {
-        if x.np == 0 {
-            return; // no input features: no loads
-        }
-        let last_strip = (x.w - 1) / STRIP * STRIP;
-        let end = (x.np - 1) * x.plane
-            + x.strip_offset(x.h - 1, last_strip)
-            + x.tap_offsets()[TAPS - 1]
-            + 2 * STRIP;
-        assert!(end <= x.data.len() && f.weights.len() >= x.np * TAPS);
-    }
-
-    /// One output feature, a strip of 32 pixels in eight SSE2 accumulators.
-    #[target_feature(enable = "sse2")]
-    pub(super) fn plane_sse2(x: &PairedInput, f: &Feature, plane: &mut [i32]) {
-        const N: usize = STRIP / 4;
-        check_bounds(x, f);
-        let taps = x.tap_offsets();
-        for y in 0..x.h {
-            for x0 in (0..x.w).step_by(STRIP) {
-                let mut a = [_mm_set1_epi32(f.init); N];
-                let strip = x.strip_offset(y, x0);
-                for p in 0..x.np {
-                    let k: &[u32; TAPS] = f.weights[p * TAPS..][..TAPS].try_into().unwrap();
-                    // SAFETY: inside `data` (see `check_bounds`).
-                    let base = unsafe { x.data.as_ptr().add(p * x.plane + strip) };
-                    for (&off, &k) in taps.iter().zip(k) {
-                        let k = _mm_set1_epi32(k as i32);
-                        for (i, a) in a.iter_mut().enumerate() {
-                            // SAFETY: the window of `2 * STRIP` i16 at `base + off` is inside
-                            // `data` (see `check_bounds`); load i reads 8 of them.
-                            let v = unsafe { _mm_loadu_si128(base.add(off + 8 * i).cast()) };
-                            *a = _mm_add_epi32(*a, _mm_madd_epi16(v, k));
-                        }
-                    }
-                }
-                let mut acc = [0i32; STRIP];
-                for (i, a) in a.into_iter().enumerate() {
-                    // SAFETY: `acc` holds STRIP i32; store i writes 4 of them.
-                    unsafe { _mm_storeu_si128(acc.as_mut_ptr().add(4 * i).cast(), a) };
-                }
-                x.store(plane, y, x0, acc, f.shift);
-            }
-        }
-    }
-
-    /// One output feature, a strip of 32 pixels in four AVX2 accumulators.
+    /// `O` output features over every strip of 16 positions: `2 * O` accumulators, two window
+    /// loads and `O` weight broadcasts per (pair, tap).
     #[target_feature(enable = "avx2")]
-    pub(super) fn plane_avx2(x: &PairedInput, f: &Feature, plane: &mut [i32]) {
-        const N: usize = STRIP / 8;
-        check_bounds(x, f);
+    pub(super) fn block_avx2<const O: usize>(
+        x: &PairedInput,
+        w: &PackedWeights,
+        o0: usize,
+        out: &mut [i32],
+    ) {
         let taps = x.tap_offsets();
-        for y in 0..x.h {
-            for x0 in (0..x.w).step_by(STRIP) {
-                let mut a = [_mm256_set1_epi32(f.init); N];
-                let strip = x.strip_offset(y, x0);
-                for p in 0..x.np {
-                    let k: &[u32; TAPS] = f.weights[p * TAPS..][..TAPS].try_into().unwrap();
-                    // SAFETY: inside `data` (see `check_bounds`).
-                    let base = unsafe { x.data.as_ptr().add(p * x.plane + strip) };
-                    for (&off, &k) in taps.iter().zip(k) {
-                        let k = _mm256_set1_epi32(k as i32);
-                        for (i, a) in a.iter_mut().enumerate() {
-                            // SAFETY: the window of `2 * STRIP` i16 at `base + off` is inside
-                            // `data` (see `check_bounds`); load i reads 16 of them.
-                            let v = unsafe { _mm256_loadu_si256(base.add(off + 16 * i).cast()) };
-                            *a = _mm256_add_epi32(*a, _mm256_madd_epi16(v, k));
-                        }
+        // What the raw loads and stores rely on, checked once: the farthest window (last pair,
+        // last strip, tap (2, 2), 2 * STRIP values) is inside `data`, the weights hold every
+        // (pair, tap) of the block's features, and `out` holds the block's planes.
+        assert!(x.n.is_multiple_of(STRIP) && out.len() >= O * x.n);
+        if x.np > 0 {
+            let end = ((x.np - 1) * x.plane + x.n - STRIP + taps[TAPS - 1]) * 2 + 2 * STRIP;
+            assert!(end <= x.data.len());
+            assert!(w.pairs.len() >= (x.np * TAPS - 1) * w.cout + o0 + O);
+        }
+        let init: [__m256i; O] = std::array::from_fn(|o| _mm256_set1_epi32(w.init[o0 + o]));
+        let shift: [__m128i; O] =
+            std::array::from_fn(|o| _mm_cvtsi32_si128(w.shift[o0 + o] as i32));
+        let data = x.data.as_ptr();
+        let pairs = w.pairs.as_ptr();
+        for i0 in (0..x.n).step_by(STRIP) {
+            let mut a0 = init;
+            let mut a1 = init;
+            for p in 0..x.np {
+                // SAFETY: inside `data` (checked above).
+                let base = unsafe { data.add((p * x.plane + i0) * 2) };
+                for (t, &off) in taps.iter().enumerate() {
+                    // SAFETY: the window of 2 * STRIP i16 at `base + 2 * off` is inside `data`
+                    // (checked above); each load reads 16 of them.
+                    let (v0, v1) = unsafe {
+                        (
+                            _mm256_loadu_si256(base.add(2 * off).cast()),
+                            _mm256_loadu_si256(base.add(2 * off + 16).cast()),
+                        )
+                    };
+                    // SAFETY: (pair, tap, feature) entries of the block (checked above).
+                    let k = unsafe { pairs.add((p * TAPS + t) * w.cout + o0) };
+                    for o in 0..O {
+                        let k = _mm256_set1_epi32(unsafe { *k.add(o) } as i32);
+                        a0[o] = _mm256_add_epi32(a0[o], _mm256_madd_epi16(v0, k));
+                        a1[o] = _mm256_add_epi32(a1[o], _mm256_madd_epi16(v1, k));
                     }
                 }
-                let mut acc = [0i32; STRIP];
-                for (i, a) in a.into_iter().enumerate() {
-                    // SAFETY: `acc` holds STRIP i32; store i writes 8 of them.
-                    unsafe { _mm256_storeu_si256(acc.as_mut_ptr().add(8 * i).cast(), a) };
+            }
+            for o in 0..O {
+                // SAFETY: positions `i0..i0 + STRIP` of plane `o` are inside `out` (checked
+                // above); each store writes 8 i32.
+                unsafe {
+                    let dst = out.as_mut_ptr().add(o * x.n + i0);
+                    _mm256_storeu_si256(dst.cast(), _mm256_sra_epi32(a0[o], shift[o]));
+                    _mm256_storeu_si256(dst.add(8).cast(), _mm256_sra_epi32(a1[o], shift[o]));
                 }
-                x.store(plane, y, x0, acc, f.shift);
             }
         }
     }
@@ -461,6 +513,7 @@ pub fn infer_from(stream: &RecordStream, first: usize, input: &Tensor3<u8>) -> R
 /// The layers on `input`, whose planes are the first layer's or scaled alike; its features
 /// are the first layer's.
 fn run(stream: &RecordStream, layers: &[Layer], input: &Tensor3<u8>) -> Vec<Fmap> {
+    let kernel = Kernel::detect();
     let mut out: Vec<Fmap> = Vec::with_capacity(layers.len());
     for layer in layers {
         let x = match out.last() {
@@ -470,11 +523,21 @@ fn run(stream: &RecordStream, layers: &[Layer], input: &Tensor3<u8>) -> Vec<Fmap
         };
         let y = match layer.kind {
             LayerKind::Conv { index, relu } => {
-                let pre = conv_with(Kernel::detect(), x, stream.conv(index));
+                let records = stream.conv(index);
+                let s = x.shape();
+                let shape = Shape::new(records.len(), s.h, s.w);
                 if relu {
-                    Fmap::U8(pre.map(|v| v.clamp(0, 255) as u8))
+                    let mut t = Tensor3::zeros(shape);
+                    conv_into(kernel, x, records, |o, flat, pw| {
+                        compact(flat, pw, t.plane_mut(o), |v| v.clamp(0, 255) as u8)
+                    });
+                    Fmap::U8(t)
                 } else {
-                    Fmap::I8(pre.map(|v| v.clamp(-128, 127) as i8))
+                    let mut t = Tensor3::zeros(shape);
+                    conv_into(kernel, x, records, |o, flat, pw| {
+                        compact(flat, pw, t.plane_mut(o), |v| v.clamp(-128, 127) as i8)
+                    });
+                    Fmap::I8(t)
                 }
             }
             LayerKind::MaxPool => Fmap::U8(max_pool(x)),
@@ -490,87 +553,99 @@ mod tests {
     use super::*;
 
     use inhand_tests::SplitMix as Rng;
+    use proptest::prelude::*;
 
     fn kernels() -> Vec<Kernel> {
         #[allow(unused_mut)]
         let mut k = vec![Kernel::Portable];
         #[cfg(target_arch = "x86_64")]
-        {
-            k.push(Kernel::Sse2);
-            if std::arch::is_x86_feature_detected!("avx2") {
-                k.push(Kernel::Avx2);
-            }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            k.push(Kernel::Avx2);
         }
         k
     }
 
-    /// Every kernel gives the same pre-activations on maps around the strip width, with
-    /// extreme weights, biases and shifts; and the plain loop of design.md section 3 agrees on a
-    /// sample of pixels.
-    #[test]
-    fn kernels_agree() {
-        let mut rng = Rng(7);
-        for (c, h, w) in [
-            (0, 2, 3),
-            (1, 1, 1),
-            (3, 4, 31),
-            (4, 3, 32),
-            (5, 2, 33),
-            (12, 3, 64),
-            (6, 2, 88),
-            (12, 5, 90),
-            (11, 1, 7),
-        ] {
-            let shape = Shape::new(c, h, w);
-            let data = (0..shape.len())
-                .map(|_| match rng.next_u64() % 4 {
-                    0 => 0,
-                    1 => 255,
-                    _ => rng.next_u64() as u8,
-                })
-                .collect();
-            let input = Tensor3::from_vec(shape, data).unwrap();
-            let records: Vec<WeightRecord> = (0..5)
-                .map(|_| {
-                    let mut r = WeightRecord {
-                        bias: rng.next_u64() as i16 / 4,
-                        bias_shift: (rng.next_u64() % 13) as u8,
-                        out_shift: (rng.next_u64() % 31) as u8,
-                        ..WeightRecord::default()
+    /// One convolution with `kernel`, as pre-activations.
+    fn conv_with(kernel: Kernel, input: &Tensor3<u8>, records: &[WeightRecord]) -> Tensor3<i32> {
+        let s = input.shape();
+        let mut out = Tensor3::zeros(Shape::new(records.len(), s.h, s.w));
+        conv_into(kernel, input, records, |o, flat, pw| {
+            compact(flat, pw, out.plane_mut(o), |v| v)
+        });
+        out
+    }
+
+    /// A map of `shape` whose values are often 0 and 255, and records with often extreme
+    /// weights (-128, 127), biases and shifts, within the accumulator bound.
+    fn case(seed: u64, shape: Shape, cout: usize) -> (Tensor3<u8>, Vec<WeightRecord>) {
+        let mut rng = Rng(seed);
+        let data = (0..shape.len())
+            .map(|_| match rng.next_u64() % 4 {
+                0 => 0,
+                1 => 255,
+                _ => rng.next_u64() as u8,
+            })
+            .collect();
+        let records = (0..cout)
+            .map(|_| {
+                let mut r = WeightRecord {
+                    bias: rng.next_u64() as i16 / 4,
+                    bias_shift: (rng.next_u64() % 13) as u8,
+                    out_shift: (rng.next_u64() % 32) as u8,
+                    ..WeightRecord::default()
+                };
+                for wt in &mut r.weights[..shape.c * TAPS] {
+                    *wt = match rng.next_u64() % 4 {
+                        0 => -128,
+                        1 => 127,
+                        _ => rng.next_u64() as i8,
                     };
-                    for wt in &mut r.weights[..c * TAPS] {
-                        *wt = match rng.next_u64() % 4 {
-                            0 => -128,
-                            1 => 127,
-                            _ => rng.next_u64() as i8,
-                        };
-                    }
-                    r
-                })
-                .collect();
-            let want = conv_with(Kernel::Portable, &input, &records);
-            for k in kernels() {
-                assert_eq!(conv_with(k, &input, &records), want, "{k:?} at {shape}");
-            }
-            for (o, r) in records.iter().enumerate() {
-                for (y, x) in [(0, 0), (h - 1, w - 1), (h / 2, w / 2)] {
-                    let mut acc = ((r.bias as i64) << r.bias_shift)
-                        + if r.out_shift > 0 {
-                            1 << (r.out_shift - 1)
-                        } else {
-                            0
-                        };
-                    for ch in 0..c {
-                        for t in 0..TAPS {
-                            let (iy, ix) = (y + t / 3, x + t % 3);
-                            if (1..=h).contains(&iy) && (1..=w).contains(&ix) {
-                                acc +=
-                                    r.weight(ch, t) as i64 * input.get(ch, iy - 1, ix - 1) as i64;
-                            }
-                        }
-                    }
-                    assert_eq!(want.get(o, y, x) as i64, acc >> r.out_shift);
                 }
+                assert!(r.accumulator_bound() < 1 << 31);
+                r
+            })
+            .collect();
+        (Tensor3::from_vec(shape, data).unwrap(), records)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig {
+            cases: 200,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0x601d),
+            ..ProptestConfig::default()
+        })]
+
+        /// Every kernel gives exactly the pre-activations of the literal loops of design.md
+        /// section 3, on random shapes (strip and block remainders, odd feature counts, maps
+        /// smaller than a strip), weights, biases, shifts and inputs.
+        #[test]
+        fn kernels_equal_the_reference(
+            seed in any::<u64>(),
+            c in 0..=LANES,
+            h in 1usize..12,
+            w in 1usize..40,
+            cout in 0usize..14,
+        ) {
+            let (input, records) = case(seed, Shape::new(c, h, w), cout);
+            let want = conv_pre_activation_reference(&input, &records).unwrap();
+            for k in kernels() {
+                prop_assert_eq!(&conv_with(k, &input, &records), &want, "{:?}", k);
+            }
+            prop_assert_eq!(&conv_pre_activation(&input, &records).unwrap(), &want);
+        }
+    }
+
+    /// The network's own sizes, both kernels, against the reference.
+    #[test]
+    fn kernels_equal_the_reference_at_network_sizes() {
+        for (seed, (c, h, w, cout)) in [(3, 72, 88, 12), (12, 18, 22, 12), (6, 72, 88, 1)]
+            .into_iter()
+            .enumerate()
+        {
+            let (input, records) = case(seed as u64, Shape::new(c, h, w), cout);
+            let want = conv_pre_activation_reference(&input, &records).unwrap();
+            for k in kernels() {
+                assert_eq!(conv_with(k, &input, &records), want, "{k:?} at {c}x{h}x{w}");
             }
         }
     }

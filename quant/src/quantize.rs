@@ -21,6 +21,8 @@
 //! quantized weights for any u8 input) are never chosen; when no format of a layer meets them,
 //! quantization is refused with an error that names the layer.
 
+use std::sync::Arc;
+
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -219,12 +221,39 @@ fn range(values: &[f32]) -> [f32; 2] {
         })
 }
 
+/// What calibration keeps of one image's float32 inference.
+struct FloatSummary {
+    /// Output range of each convolution (after its ReLU).
+    ranges: [[f32; 2]; 5],
+    mask: Vec<bool>,
+    logits: Tensor3<f32>,
+}
+
+/// Whether an evaluation keeps the output of `layer`: the input of a convolution after the
+/// first (a refinement re-runs the program from there, and the report counts each
+/// convolution's saturation on its input) or the logits.
+fn kept(layer: usize) -> bool {
+    let net = Network::inhand();
+    layer + 1 == net.layers().len() || net.convs().iter().any(|c| c.layer == layer + 1)
+}
+
+/// The kept outputs of layers `first..` (`None` for the others), shared by every evaluation
+/// that re-runs only later layers.
+fn keep(first: usize, maps: Vec<Fmap>) -> impl Iterator<Item = Option<Arc<Fmap>>> {
+    maps.into_iter()
+        .enumerate()
+        .map(move |(k, m)| kept(first + k).then(|| Arc::new(m)))
+}
+
+/// One image's layer outputs, `Some` for the layers [`kept`] keeps.
+type KeptOutputs = Vec<Option<Arc<Fmap>>>;
+
 /// Everything one evaluation of candidate formats produces on the calibration set.
 struct Evaluation {
     network: QuantizedNetwork,
     saturation: [ParamSaturation; 5],
-    /// Per image, every layer's output.
-    outputs: Vec<Vec<Fmap>>,
+    /// Per image, the outputs [`kept`] keeps.
+    outputs: Vec<KeptOutputs>,
     counts: MaskCounts,
     /// Mean squared difference of the dequantized logits from the float logits.
     logit_mse: f64,
@@ -256,32 +285,35 @@ impl Calibration<'_> {
         let (network, saturation) =
             QuantizedNetwork::from_float(self.weights, formats, self.threshold).ok()?;
         let f_o = formats.f_out[4];
-        let results: Vec<(Vec<Fmap>, MaskCounts, f64)> = self
+        let results: Vec<(KeptOutputs, MaskCounts, f64)> = self
             .samples
             .par_iter()
             .enumerate()
             .map(|(i, s)| {
-                let outputs = match (first_layer, base) {
-                    (0, _) | (_, None) => {
+                let outputs: KeptOutputs = match (first_layer, base) {
+                    (0, _) | (_, None) => keep(
+                        0,
                         golden::infer(&network.stream, &s.image)
                             .expect("the float reference checked every image's shape")
-                            .layers
-                    }
+                            .layers,
+                    )
+                    .collect(),
                     (first, Some(b)) => {
                         let prev = &b.outputs[i];
-                        let input = match &prev[first - 1] {
-                            Fmap::U8(t) => t,
-                            Fmap::I8(_) => unreachable!("logits only come last"),
+                        let input = match prev[first - 1].as_deref() {
+                            Some(Fmap::U8(t)) => t,
+                            _ => unreachable!("the input of every convolution is kept"),
                         };
                         let mut out = prev[..first].to_vec();
-                        out.extend(
+                        out.extend(keep(
+                            first,
                             golden::infer_from(&network.stream, first, input)
                                 .expect("layer outputs of the same program"),
-                        );
+                        ));
                         out
                     }
                 };
-                let logits = match outputs.last() {
+                let logits = match outputs.last().and_then(Option::as_deref) {
                     Some(Fmap::I8(t)) => t,
                     _ => unreachable!("the last layer is the logit"),
                 };
@@ -358,7 +390,9 @@ pub fn quantize(
     progress.stage("float reference", samples.len() as u64);
     // The float reference refuses images of the wrong shape and activations that overflow f32,
     // naming the image and the layer.
-    let float_outputs: Vec<float::FloatOutputs> = samples
+    // Each image keeps only what calibration reads: every convolution's output range, the
+    // mask and the logits.
+    let float_outputs: Vec<FloatSummary> = samples
         .par_iter()
         .map(|s| {
             let o = float::infer(weights, &s.image).map_err(|e| match e {
@@ -373,20 +407,23 @@ pub fn quantize(
                 e => e,
             });
             progress.step();
-            o
+            o.map(|o| FloatSummary {
+                ranges: convs.map(|spec| range(o.layers[spec.layer].data())),
+                mask: o.mask(),
+                logits: o.layers.into_iter().last().expect("nine layers"),
+            })
         })
         .collect::<Result<_>>()?;
-    // Step 1: ranges.
+    // Step 1: ranges, folded in image order.
     let mut act = [[f32::INFINITY, f32::NEG_INFINITY]; 5];
     for out in &float_outputs {
-        for (i, spec) in convs.iter().enumerate() {
-            let r = range(out.layers[spec.layer].data());
-            act[i] = [act[i][0].min(r[0]), act[i][1].max(r[1])];
+        for (a, r) in act.iter_mut().zip(out.ranges) {
+            *a = [a[0].min(r[0]), a[1].max(r[1])];
         }
     }
     let act_max = act.map(|[lo, hi]| (lo.abs().max(hi.abs())) as f64);
     let ground_truth = samples.iter().all(|s| s.mask.is_some());
-    let float_masks: Vec<Vec<bool>> = float_outputs.iter().map(|o| o.mask()).collect();
+    let float_masks: Vec<Vec<bool>> = float_outputs.iter().map(|o| o.mask.clone()).collect();
     let reference_masks: Vec<Vec<bool>> = if ground_truth {
         samples
             .iter()
@@ -400,7 +437,7 @@ pub fn quantize(
         samples,
         threshold: options.threshold,
         reference_masks,
-        float_logits: float_outputs.iter().map(|o| o.logits().clone()).collect(),
+        float_logits: float_outputs.into_iter().map(|o| o.logits).collect(),
     };
 
     // Step 2: initial formats; refuse when they break the contract.
@@ -473,7 +510,7 @@ pub fn quantize(
     let mut float_counts = MaskCounts::default();
     let mut agreement = MaskCounts::default();
     for (i, out) in best.outputs.iter().enumerate() {
-        let fixed_mask: Vec<bool> = match out.last() {
+        let fixed_mask: Vec<bool> = match out.last().and_then(Option::as_deref) {
             Some(Fmap::I8(t)) => t.data().iter().map(|&v| v > options.threshold).collect(),
             _ => unreachable!("the last layer is the logit"),
         };
@@ -486,26 +523,30 @@ pub fn quantize(
     for (i, spec) in convs.iter().enumerate() {
         let fmt = best.network.formats.conv(i);
         let records = best.network.stream.conv(i);
-        let (mut saturated, mut outputs) = (0u64, 0u64);
-        for (s, out) in samples.iter().zip(&best.outputs) {
-            let input = if spec.layer == 0 {
-                &s.image
-            } else {
-                match &out[spec.layer - 1] {
-                    Fmap::U8(t) => t,
-                    Fmap::I8(_) => unreachable!("logits only come last"),
-                }
-            };
-            let pre = golden::conv_pre_activation(input, records)
-                .expect("the program's maps have at most LANES features");
-            let (lo, hi) = if spec.relu {
-                (i32::MIN, 255)
-            } else {
-                (-128, 127)
-            };
-            saturated += pre.data().iter().filter(|&&v| v < lo || v > hi).count() as u64;
-            outputs += pre.data().len() as u64;
-        }
+        let (lo, hi) = if spec.relu {
+            (i32::MIN, 255)
+        } else {
+            (-128, 127)
+        };
+        // Counts per image, added in image order (integers: any order gives the same sums).
+        let (saturated, outputs) = samples
+            .par_iter()
+            .zip(&best.outputs)
+            .map(|(s, out)| {
+                let input = if spec.layer == 0 {
+                    &s.image
+                } else {
+                    match out[spec.layer - 1].as_deref() {
+                        Some(Fmap::U8(t)) => t,
+                        _ => unreachable!("the input of every convolution is kept"),
+                    }
+                };
+                let pre = golden::conv_pre_activation(input, records)
+                    .expect("the program's maps have at most LANES features");
+                let saturated = pre.data().iter().filter(|&&v| v < lo || v > hi).count() as u64;
+                (saturated, pre.data().len() as u64)
+            })
+            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
         let p = weights.conv(i);
         layers.push(LayerReport {
             name: spec.name.into(),
