@@ -519,6 +519,7 @@ pub fn quantize(
             float_counts = float_counts + MaskCounts::of(&float_masks[i], &cal.reference_masks[i]);
         }
     }
+    progress.stage("saturation counts", convs.len() as u64);
     let mut layers = Vec::with_capacity(5);
     for (i, spec) in convs.iter().enumerate() {
         let fmt = best.network.formats.conv(i);
@@ -547,6 +548,7 @@ pub fn quantize(
                 (saturated, pre.data().len() as u64)
             })
             .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+        progress.step();
         let p = weights.conv(i);
         layers.push(LayerReport {
             name: spec.name.into(),
