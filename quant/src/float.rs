@@ -255,7 +255,7 @@ const BLOCK: usize = 6;
 /// [`conv3x3`] bit for bit. Each input plane is zero-padded once and flattened with rows of
 /// `pw = w + 2`, so output position `i = y * pw + x` reads tap `(ky, kx)` at `i + ky * pw + kx`;
 /// a strip of 16 positions keeps the sums of up to six output features while every (feature,
-/// tap) window is loaded once. On x86-64 with AVX2 the same code is compiled for AVX2.
+/// tap) window is loaded once. On x86-64 with AVX2 the strips run eight lanes wide.
 pub(crate) fn conv3x3_f32(input: &Tensor3<f32>, p: &ConvParams, cout: usize) -> Tensor3<f32> {
     let s = input.shape();
     let mut out = Tensor3::zeros(Shape::new(cout, s.h, s.w));
@@ -324,14 +324,80 @@ struct FlatF32<'a> {
     n: usize,
 }
 
-/// [`blocks`] compiled for AVX2 (the same operations, eight lanes wide).
+/// [`blocks`] with AVX2: the same multiplications and additions, eight lanes wide.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn blocks_avx2(x: &FlatF32, out: &mut [f32]) {
-    blocks(x, out)
+    let mut o0 = 0;
+    while o0 < x.cout {
+        let o = BLOCK.min(x.cout - o0);
+        match o {
+            1 => x86::block::<1>(x, o0, out),
+            2 => x86::block::<2>(x, o0, out),
+            3 => x86::block::<3>(x, o0, out),
+            4 => x86::block::<4>(x, o0, out),
+            5 => x86::block::<5>(x, o0, out),
+            _ => x86::block::<BLOCK>(x, o0, out),
+        }
+        o0 += o;
+    }
 }
 
-#[inline(always)]
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use std::arch::x86_64::*;
+
+    use super::{FlatF32, STRIP, TAPS};
+
+    /// Output features `o0..o0 + O` over every strip: `2 * O` accumulators of eight lanes,
+    /// `acc = acc + w * x` with the product rounded first (mul, then add; never fused).
+    #[target_feature(enable = "avx2")]
+    pub(super) fn block<const O: usize>(x: &FlatF32, o0: usize, out: &mut [f32]) {
+        let taps: [usize; TAPS] = std::array::from_fn(|t| (t / 3) * x.pw + t % 3);
+        // What the raw loads and stores rely on: the farthest window is inside `data`, the
+        // weights hold every (feature, tap) of the block, `out` holds the block's planes.
+        assert!(x.n.is_multiple_of(STRIP) && out.len() >= (o0 + O) * x.n);
+        if x.c > 0 {
+            assert!((x.c - 1) * x.plane + x.n - STRIP + taps[TAPS - 1] + STRIP <= x.data.len());
+            assert!(x.weights.len() >= (x.c * TAPS - 1) * x.cout + o0 + O);
+        }
+        let bias: [__m256; O] = std::array::from_fn(|o| _mm256_set1_ps(x.bias[o0 + o]));
+        let data = x.data.as_ptr();
+        let weights = x.weights.as_ptr();
+        for i0 in (0..x.n).step_by(STRIP) {
+            let mut a0 = bias;
+            let mut a1 = bias;
+            for c in 0..x.c {
+                for (t, &off) in taps.iter().enumerate() {
+                    // SAFETY: inside `data` and `weights` (checked above).
+                    let (v0, v1, k) = unsafe {
+                        let at = data.add(c * x.plane + i0 + off);
+                        (
+                            _mm256_loadu_ps(at),
+                            _mm256_loadu_ps(at.add(8)),
+                            weights.add((c * TAPS + t) * x.cout + o0),
+                        )
+                    };
+                    for o in 0..O {
+                        // SAFETY: entry `o` of the block (checked above).
+                        let k = _mm256_set1_ps(unsafe { *k.add(o) });
+                        a0[o] = _mm256_add_ps(a0[o], _mm256_mul_ps(k, v0));
+                        a1[o] = _mm256_add_ps(a1[o], _mm256_mul_ps(k, v1));
+                    }
+                }
+            }
+            for o in 0..O {
+                // SAFETY: positions `i0..i0 + STRIP` of plane `o0 + o` are inside `out`.
+                unsafe {
+                    let dst = out.as_mut_ptr().add((o0 + o) * x.n + i0);
+                    _mm256_storeu_ps(dst, a0[o]);
+                    _mm256_storeu_ps(dst.add(8), a1[o]);
+                }
+            }
+        }
+    }
+}
+
 fn blocks(x: &FlatF32, out: &mut [f32]) {
     let mut o0 = 0;
     while o0 < x.cout {
@@ -349,7 +415,6 @@ fn blocks(x: &FlatF32, out: &mut [f32]) {
 }
 
 /// Output features `o0..o0 + O` over every strip.
-#[inline(always)]
 fn block<const O: usize>(x: &FlatF32, o0: usize, out: &mut [f32]) {
     let taps: [usize; TAPS] = std::array::from_fn(|t| (t / 3) * x.pw + t % 3);
     for i0 in (0..x.n).step_by(STRIP) {
