@@ -5,4 +5,12 @@
 //! grasp type, an 80-byte UDP datagram per frame, and a 1 kHz PD controller on a simulated
 //! 10-DoF three-finger hand.
 
+pub mod camera;
+pub mod cnn;
+pub mod cnn_dataset;
+pub mod cnn_worker;
+pub mod delay;
+pub mod oracle;
 pub mod points;
+pub mod sequence;
+pub mod track;

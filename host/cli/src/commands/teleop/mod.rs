@@ -4,6 +4,7 @@
 
 pub mod calibrate;
 pub mod go1;
+pub mod highspeed;
 pub mod metrics;
 pub mod run;
 pub mod synth;
@@ -23,6 +24,10 @@ pub enum Command {
     /// GRU gestures -> state machine -> Go1, myCobot, LIMO).
     #[command(subcommand)]
     Go1(go1::Go1Command),
+    /// The 1 kHz high-speed hand pipeline (1000 fps camera -> CNN + ROI tracking -> grasp
+    /// type -> 10-DoF hand).
+    #[command(subcommand)]
+    Highspeed(highspeed::HighspeedCommand),
 }
 
 /// `inhand teleop uhand ...`.
@@ -89,5 +94,6 @@ pub fn run(c: Command) -> Result<()> {
             UhandCommand::Workspace(a) => workspace::run(a),
         },
         Command::Go1(g) => go1::run(g),
+        Command::Highspeed(h) => highspeed::run(h),
     }
 }

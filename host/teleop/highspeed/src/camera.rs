@@ -1,0 +1,736 @@
+//! The 1000 fps mono camera of the high-speed hand paper (Sec. 3.1 and 4.1.3: a Ximea
+//! MQ013MG-ON cut down to 400 x 300 pixels at 1000 fps, 0.5 ms exposure, LED light, black
+//! background, 1 px = 0.7 mm, fingers about 15 px wide) looking at the core's synthetic operator
+//! (`docs/teleop/highspeed.md` section 2).
+//!
+//! The renderer draws the hand as the paper's camera would see it: the palm a rounded polygon
+//! through the wrist, the thumb's CMC and the four MCP keypoints, the forearm leaving the image on
+//! the left, every phalanx a capsule, painted far to near. A capsule is lit like a cylinder under
+//! the ring light (`I0 (0.6 + 0.4 cos phi)`), the palm by the cosine of its angle to the camera;
+//! edges are anti-aliased by the pixel's coverage. The 0.5 ms exposure is the mean of
+//! `sub_exposures` renders of the fingers spread over it (motion blur), over the palm and
+//! forearm drawn once at mid-exposure (the wrist is fixed; they move by the tremor only). Background 3 DN, read noise 2 DN and
+//! shot noise `sqrt(gain I)` are added and the sum clamped to 8 bits. Ground truth per frame:
+//! the five fingertip pad centres and the palm centre at mid-exposure, in pixels.
+
+use inhand_rng::{Rng, mix};
+use inhand_teleop::operator::{Camera, JointAngles, Operator, OperatorError};
+use nalgebra::{Rotation3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::points::{FRAME_HEIGHT, FRAME_WIDTH, HandPoints, Px};
+use crate::sequence::Sequence;
+
+/// Pixels of one frame.
+pub const PIXELS: usize = (FRAME_WIDTH * FRAME_HEIGHT) as usize;
+const W: usize = FRAME_WIDTH as usize;
+const H: usize = FRAME_HEIGHT as usize;
+
+/// Errors of the camera.
+#[derive(Debug, thiserror::Error)]
+pub enum CameraError {
+    #[error("camera config: {field} = {value}: {reason}")]
+    Config {
+        field: &'static str,
+        value: String,
+        reason: &'static str,
+    },
+    #[error("frame {index}: {len} pixels, expected {PIXELS} (400x300)")]
+    FrameSize { index: u64, len: usize },
+    #[error(transparent)]
+    Operator(#[from] OperatorError),
+}
+
+/// One 8-bit mono frame of 400 x 300 pixels, row-major.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Frame {
+    index: u64,
+    t_ns: u64,
+    pixels: Vec<u8>,
+}
+
+impl Frame {
+    /// A frame; `t_ns` is the end of its exposure. Refuses any size but 400 x 300.
+    pub fn new(index: u64, t_ns: u64, pixels: Vec<u8>) -> Result<Frame, CameraError> {
+        if pixels.len() != PIXELS {
+            return Err(CameraError::FrameSize {
+                index,
+                len: pixels.len(),
+            });
+        }
+        Ok(Frame {
+            index,
+            t_ns,
+            pixels,
+        })
+    }
+
+    /// A black frame.
+    pub fn black(index: u64, t_ns: u64) -> Frame {
+        Frame {
+            index,
+            t_ns,
+            pixels: vec![0; PIXELS],
+        }
+    }
+
+    /// The camera's frame counter.
+    pub fn index(&self) -> u64 {
+        self.index
+    }
+
+    /// End of exposure, nanoseconds on the camera's clock.
+    pub fn t_ns(&self) -> u64 {
+        self.t_ns
+    }
+
+    /// Row-major pixels.
+    pub fn pixels(&self) -> &[u8] {
+        &self.pixels
+    }
+
+    /// Mutable pixels (fault injection).
+    pub fn pixels_mut(&mut self) -> &mut [u8] {
+        &mut self.pixels
+    }
+
+    /// The pixel at column `x`, row `y` (both inside the frame).
+    pub fn at(&self, x: usize, y: usize) -> u8 {
+        self.pixels[y * W + x]
+    }
+
+    /// The same image under another index and time stamp.
+    pub fn renumbered(mut self, index: u64, t_ns: u64) -> Frame {
+        self.index = index;
+        self.t_ns = t_ns;
+        self
+    }
+
+    /// Binary PGM (P5).
+    pub fn to_pgm(&self) -> Vec<u8> {
+        let mut out = format!("P5\n{W} {H}\n255\n").into_bytes();
+        out.extend_from_slice(&self.pixels);
+        out
+    }
+}
+
+/// The ground truth of one frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FrameTruth {
+    pub index: u64,
+    /// The five fingertip pad centres and the palm centre at mid-exposure, pixels.
+    pub points: HandPoints,
+    /// The joint angles at mid-exposure (the CNN oracle's pose).
+    pub joints: JointAngles,
+    /// Fingertip (thumb to pinky) over the palm rather than over the background.
+    pub tip_over_hand: [bool; 5],
+}
+
+/// A rendered frame with its truth.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rendered {
+    pub frame: Frame,
+    pub truth: FrameTruth,
+}
+
+/// The camera's settings (the paper's values where it gives them).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CameraConfig {
+    /// Frames per second [paper: 1000].
+    pub fps: f64,
+    /// Exposure, milliseconds [paper: 0.5].
+    pub exposure_ms: f64,
+    /// Renders averaged over the exposure (motion blur) [assumption: 5].
+    pub sub_exposures: u32,
+    /// Millimetres per pixel at the wrist's depth [paper: 0.7].
+    pub mm_per_px: f64,
+    /// Finger width in pixels [paper: about 15].
+    pub finger_width_px: f64,
+    /// LED-lit skin intensity, DN [assumption: 185, in the spec's 150-220].
+    pub i0: f64,
+    /// Multiplies every lit intensity: 1 normally, 0.5 for the brightness-step fault.
+    pub brightness: f64,
+    /// Background level, DN [assumption: 3].
+    pub background: f64,
+    /// Read noise sigma, DN [assumption: 2].
+    pub read_noise: f64,
+    /// Shot noise: variance = gain x intensity, DN [assumption: 0.045, 3 DN at 200 DN].
+    pub shot_gain: f64,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        CameraConfig {
+            fps: 1000.0,
+            exposure_ms: 0.5,
+            sub_exposures: 5,
+            mm_per_px: 0.7,
+            finger_width_px: 15.0,
+            i0: 185.0,
+            brightness: 1.0,
+            background: 3.0,
+            read_noise: 2.0,
+            shot_gain: 0.045,
+        }
+    }
+}
+
+fn check(field: &'static str, v: f64, lo: f64, hi: f64) -> Result<(), CameraError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(())
+    } else {
+        Err(CameraError::Config {
+            field,
+            value: v.to_string(),
+            reason: "out of range",
+        })
+    }
+}
+
+impl CameraConfig {
+    fn validate(&self) -> Result<(), CameraError> {
+        check("fps", self.fps, 1.0, 100_000.0)?;
+        check("exposure_ms", self.exposure_ms, 0.0, 1000.0 / self.fps)?;
+        check("sub_exposures", f64::from(self.sub_exposures), 1.0, 64.0)?;
+        check("mm_per_px", self.mm_per_px, 0.05, 10.0)?;
+        check("finger_width_px", self.finger_width_px, 1.0, 100.0)?;
+        check("i0", self.i0, 0.0, 255.0)?;
+        check("brightness", self.brightness, 0.0, 4.0)?;
+        check("background", self.background, 0.0, 255.0)?;
+        check("read_noise", self.read_noise, 0.0, 50.0)?;
+        check("shot_gain", self.shot_gain, 0.0, 10.0)?;
+        Ok(())
+    }
+}
+
+/// Depth of the wrist in front of the camera, metres [assumption]; the focal length follows
+/// from `mm_per_px` at this depth.
+const WRIST_DEPTH_M: f64 = 0.45;
+/// Where the wrist keypoint is in the image: fingers to the right, thumb down [assumption: the
+/// open hand of `adult_m` then spans x 45-340 and y 70-230].
+const WRIST_PX: [f64; 2] = [45.0, 125.0];
+/// Forearm radius and length shown, as multiples of the finger radius and metres.
+const FOREARM_RADIUS: f64 = 3.4;
+const FOREARM_M: f64 = 0.15;
+/// The palm polygon (wrist, thumb CMC, index to little MCP) and the bones drawn as capsules.
+const PALM: [usize; 6] = [0, 1, 5, 9, 13, 17];
+const BONES: [[usize; 2]; 15] = [
+    [1, 2],
+    [2, 3],
+    [3, 4],
+    [5, 6],
+    [6, 7],
+    [7, 8],
+    [9, 10],
+    [10, 11],
+    [11, 12],
+    [13, 14],
+    [14, 15],
+    [15, 16],
+    [17, 18],
+    [18, 19],
+    [19, 20],
+];
+/// Normal deviates drawn once per camera; each pixel takes one through 12 random bits.
+const NORMAL_TABLE: usize = 4096;
+
+/// A shape of one sub-exposure, in pixels.
+#[derive(Clone, Copy, Debug, Default)]
+struct Capsule {
+    a: [f32; 2],
+    b: [f32; 2],
+    r: f32,
+    depth: f32,
+}
+
+/// One sub-exposure's geometry.
+struct Scene {
+    palm: [[f32; 2]; 6],
+    palm_r: f32,
+    palm_shade: f32,
+    forearm: Capsule,
+    capsules: [Capsule; 15],
+}
+
+/// The high-speed camera looking at the synthetic operator.
+pub struct HighSpeedCamera {
+    config: CameraConfig,
+    operator: Operator,
+    pinhole: Camera,
+    seed: u64,
+    normals: Vec<f32>,
+    /// Noise sigma per 8-bit intensity (read and shot noise together).
+    sigma: [f32; 256],
+    accum: Vec<f32>,
+    layer: Vec<f32>,
+    base: Vec<f32>,
+}
+
+impl HighSpeedCamera {
+    /// The camera at the paper's settings watching `sequence`; `seed` fixes the operator's
+    /// tremor and the noise.
+    pub fn new(
+        config: CameraConfig,
+        sequence: Sequence,
+        seed: u64,
+    ) -> Result<HighSpeedCamera, CameraError> {
+        config.validate()?;
+        let focal = WRIST_DEPTH_M / (config.mm_per_px / 1000.0);
+        let pinhole = Camera::from_focal(FRAME_WIDTH, FRAME_HEIGHT, focal, false)?;
+        let wrist = [
+            (WRIST_PX[0] - f64::from(FRAME_WIDTH) / 2.0) * WRIST_DEPTH_M / focal,
+            (WRIST_PX[1] - f64::from(FRAME_HEIGHT) / 2.0) * WRIST_DEPTH_M / focal,
+            WRIST_DEPTH_M,
+        ];
+        // Fingers up (the core's placement) turned a quarter turn: fingers to the right.
+        let attitude = Rotation3::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
+        let operator = sequence
+            .operator(seed, pinhole)?
+            .with_attitude(attitude)
+            .with_wrist_m(wrist)?;
+        Ok(HighSpeedCamera::with_operator(
+            config, operator, pinhole, seed,
+        ))
+    }
+
+    fn with_operator(
+        config: CameraConfig,
+        operator: Operator,
+        pinhole: Camera,
+        seed: u64,
+    ) -> HighSpeedCamera {
+        let mut rng = Rng::new(mix(seed, 0xca3e));
+        let normals = (0..NORMAL_TABLE / 2)
+            .flat_map(|_| {
+                let u1 = 1.0 - rng.f64();
+                let u2 = rng.f64();
+                let r = (-2.0 * u1.ln()).sqrt();
+                let a = std::f64::consts::TAU * u2;
+                [(r * a.cos()) as f32, (r * a.sin()) as f32]
+            })
+            .collect();
+        let sigma = std::array::from_fn(|i| {
+            (config.read_noise.powi(2) + config.shot_gain * i as f64).sqrt() as f32
+        });
+        HighSpeedCamera {
+            config,
+            operator,
+            pinhole,
+            seed,
+            normals,
+            sigma,
+            accum: vec![0.0; PIXELS],
+            layer: vec![0.0; PIXELS],
+            base: vec![0.0; PIXELS],
+        }
+    }
+
+    pub fn config(&self) -> &CameraConfig {
+        &self.config
+    }
+
+    pub fn operator(&self) -> &Operator {
+        &self.operator
+    }
+
+    /// Start of exposure of frame `index`, seconds of the operator's clock.
+    fn frame_start_s(&self, index: u64) -> f64 {
+        index as f64 / self.config.fps
+    }
+
+    /// End of exposure of frame `index`, nanoseconds.
+    pub fn t_end_ns(&self, index: u64) -> u64 {
+        ((self.frame_start_s(index) + self.config.exposure_ms / 1000.0) * 1e9).round() as u64
+    }
+
+    /// The ground truth of frame `index` (at mid-exposure), without rendering.
+    pub fn truth(&self, index: u64) -> FrameTruth {
+        let t = self.frame_start_s(index) + self.config.exposure_ms / 2000.0;
+        let truth = self.operator.sample(t);
+        let px = |p: &[f64; 3]| {
+            let [u, v] = self.pinhole.project(&Vector3::from(*p));
+            Px::new(u as f32, v as f32)
+        };
+        let mut points = [Px::default(); 6];
+        for (i, pad) in truth.pads.iter().enumerate() {
+            points[i] = px(pad);
+        }
+        points[5] = px(&truth.palm);
+        let scene = self.scene(t);
+        let tip_over_hand = std::array::from_fn(|i| {
+            let p = [points[i].x, points[i].y];
+            polygon_distance(&scene.palm, p) < scene.palm_r
+        });
+        FrameTruth {
+            index,
+            points: HandPoints(points),
+            joints: truth.joints,
+            tip_over_hand,
+        }
+    }
+
+    fn scene(&self, t: f64) -> Scene {
+        let h = self.operator.sample(t);
+        let f = self.pinhole.focal_px();
+        let r_m = self.config.finger_width_px * self.config.mm_per_px / 2000.0;
+        let uv = |k: usize| {
+            let [u, v] = h.pixels[k];
+            [u as f32, v as f32]
+        };
+        let radius = |z: f64| (r_m * f / z) as f32;
+        let capsules = BONES.map(|[a, b]| {
+            let z = (h.keypoints[a][2] + h.keypoints[b][2]) / 2.0;
+            Capsule {
+                a: uv(a),
+                b: uv(b),
+                r: radius(z),
+                depth: z as f32,
+            }
+        });
+        let wrist = Vector3::from(h.keypoints[0]);
+        let along = (wrist - Vector3::from(h.keypoints[9])).normalize();
+        let elbow = self.pinhole.project(&(wrist + along * FOREARM_M));
+        let forearm = Capsule {
+            a: uv(0),
+            b: [elbow[0] as f32, elbow[1] as f32],
+            r: radius(wrist.z) * FOREARM_RADIUS as f32,
+            depth: wrist.z as f32,
+        };
+        let shade = (self.config.i0
+            * self.config.brightness
+            * (0.6 + 0.4 * h.palm_angle.cos().abs())) as f32;
+        Scene {
+            palm: PALM.map(uv),
+            palm_r: radius(wrist.z),
+            palm_shade: shade,
+            forearm,
+            capsules,
+        }
+    }
+
+    /// Render frame `index` (a pure function of the config, sequence, seed and index).
+    pub fn render(&mut self, index: u64) -> Rendered {
+        let mut frame = Frame::black(index, self.t_end_ns(index));
+        let truth = self.render_into(index, &mut frame);
+        Rendered { frame, truth }
+    }
+
+    /// Render frame `index` into `frame` (no allocation); returns its truth.
+    pub fn render_into(&mut self, index: u64, frame: &mut Frame) -> FrameTruth {
+        frame.index = index;
+        frame.t_ns = self.t_end_ns(index);
+        self.accum.fill(0.0);
+        let n = self.config.sub_exposures;
+        let start = self.frame_start_s(index);
+        let step = self.config.exposure_ms / 1000.0 / f64::from(n);
+        let weight = 1.0 / n as f32;
+        let light = (self.config.i0 * self.config.brightness) as f32;
+        // The palm and the forearm hardly move within one exposure: drawn once, at
+        // mid-exposure, under the fingers of every sub-exposure.
+        let mid = self.scene(start + self.config.exposure_ms / 2000.0);
+        let mut bbox = scene_bbox(&mid);
+        clear(&mut self.base, bbox);
+        draw_polygon(&mut self.base, &mid.palm, mid.palm_r, mid.palm_shade);
+        draw_capsule(&mut self.base, &mid.forearm, mid.palm_shade);
+        let at = |s: u32| start + (f64::from(s) + 0.5) * step;
+        for s in 0..n {
+            let b = scene_bbox(&self.scene(at(s)));
+            bbox = [
+                bbox[0].min(b[0]),
+                bbox[1].min(b[1]),
+                bbox[2].max(b[2]),
+                bbox[3].max(b[3]),
+            ];
+        }
+        for s in 0..n {
+            let scene = self.scene(at(s));
+            let [x0, y0, x1, y1] = bbox;
+            for y in y0..y1 {
+                let r = y * W;
+                self.layer[r + x0..r + x1].copy_from_slice(&self.base[r + x0..r + x1]);
+            }
+            let mut order = scene.capsules;
+            order.sort_unstable_by(|a, b| b.depth.total_cmp(&a.depth));
+            for c in &order {
+                draw_capsule_shaded(&mut self.layer, c, light);
+            }
+            for y in y0..y1 {
+                let row = y * W;
+                for x in x0..x1 {
+                    self.accum[row + x] += weight * self.layer[row + x];
+                }
+            }
+        }
+        let mut rng = Rng::new(mix(self.seed, index ^ 0x6e01_5e00));
+        let background = self.config.background as f32;
+        let mut bits = 0u64;
+        let mut left = 0;
+        for (out, &v) in frame.pixels.iter_mut().zip(&self.accum) {
+            if left == 0 {
+                bits = rng.u64();
+                left = 5;
+            }
+            let z = self.normals[(bits & (NORMAL_TABLE as u64 - 1)) as usize];
+            bits >>= 12;
+            left -= 1;
+            let level = v + background;
+            let sigma = self.sigma[level.clamp(0.0, 255.0) as usize];
+            *out = (level + sigma * z).round().clamp(0.0, 255.0) as u8;
+        }
+        self.truth(index)
+    }
+}
+
+/// The pixel rectangle [x0, y0, x1, y1) covering a scene's shapes, clipped to the frame.
+fn scene_bbox(s: &Scene) -> [usize; 4] {
+    let mut lo = [f32::INFINITY; 2];
+    let mut hi = [f32::NEG_INFINITY; 2];
+    let mut add = |p: [f32; 2], r: f32| {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k] - r);
+            hi[k] = hi[k].max(p[k] + r);
+        }
+    };
+    for p in s.palm {
+        add(p, s.palm_r);
+    }
+    add(s.forearm.a, s.forearm.r);
+    add(s.forearm.b, s.forearm.r);
+    for c in &s.capsules {
+        add(c.a, c.r);
+        add(c.b, c.r);
+    }
+    clip_box(lo, hi)
+}
+
+fn clip_box(lo: [f32; 2], hi: [f32; 2]) -> [usize; 4] {
+    let cx = |v: f32, n: usize| (v.floor().max(0.0) as usize).min(n);
+    [
+        cx(lo[0] - 1.0, W),
+        cx(lo[1] - 1.0, H),
+        cx(hi[0] + 2.0, W),
+        cx(hi[1] + 2.0, H),
+    ]
+}
+
+fn clear(buf: &mut [f32], [x0, y0, x1, y1]: [usize; 4]) {
+    for y in y0..y1 {
+        buf[y * W + x0..y * W + x1].fill(0.0);
+    }
+}
+
+/// Distance from `p` to the segment a-b and the position along it.
+fn segment_distance(a: [f32; 2], b: [f32; 2], p: [f32; 2]) -> f32 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let (px, py) = (p[0] - a[0], p[1] - a[1]);
+    let len2 = dx * dx + dy * dy;
+    let t = if len2 > 0.0 {
+        ((px * dx + py * dy) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (px - t * dx).hypot(py - t * dy)
+}
+
+/// Signed distance from `p` to a simple polygon's boundary: negative inside.
+fn polygon_distance(poly: &[[f32; 2]], p: [f32; 2]) -> f32 {
+    let mut d = f32::INFINITY;
+    let mut inside = false;
+    let n = poly.len();
+    for i in 0..n {
+        let a = poly[i];
+        let b = poly[(i + 1) % n];
+        d = d.min(segment_distance(a, b, p));
+        if (a[1] > p[1]) != (b[1] > p[1]) {
+            let x = a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0]);
+            if p[0] < x {
+                inside = !inside;
+            }
+        }
+    }
+    if inside { -d } else { d }
+}
+
+/// Paint `value` with coverage `alpha` over the pixel.
+fn paint(px: &mut f32, value: f32, alpha: f32) {
+    *px += alpha * (value - *px);
+}
+
+fn draw_polygon(buf: &mut [f32], poly: &[[f32; 2]; 6], r: f32, shade: f32) {
+    let mut lo = [f32::INFINITY; 2];
+    let mut hi = [f32::NEG_INFINITY; 2];
+    for p in poly {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k] - r);
+            hi[k] = hi[k].max(p[k] + r);
+        }
+    }
+    let [x0, y0, x1, y1] = clip_box(lo, hi);
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let p = [x as f32 + 0.5, y as f32 + 0.5];
+            let alpha = (0.5 + r - polygon_distance(poly, p)).clamp(0.0, 1.0);
+            if alpha > 0.0 {
+                paint(&mut buf[y * W + x], shade, alpha);
+            }
+        }
+    }
+}
+
+/// A capsule of one flat shade.
+fn draw_capsule(buf: &mut [f32], c: &Capsule, shade: f32) {
+    raster_capsule(buf, c, |_| shade);
+}
+
+/// A capsule lit like a cylinder: `light (0.6 + 0.4 cos phi)` across its width.
+fn draw_capsule_shaded(buf: &mut [f32], c: &Capsule, light: f32) {
+    let r = c.r;
+    raster_capsule(buf, c, |d| {
+        let s = (d / r).min(1.0);
+        light * (0.6 + 0.4 * (1.0 - s * s).sqrt())
+    });
+}
+
+fn raster_capsule(buf: &mut [f32], c: &Capsule, shade: impl Fn(f32) -> f32) {
+    let lo = [c.a[0].min(c.b[0]) - c.r, c.a[1].min(c.b[1]) - c.r];
+    let hi = [c.a[0].max(c.b[0]) + c.r, c.a[1].max(c.b[1]) + c.r];
+    let [x0, y0, x1, y1] = clip_box(lo, hi);
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let d = segment_distance(c.a, c.b, [x as f32 + 0.5, y as f32 + 0.5]);
+            let alpha = (0.5 + c.r - d).clamp(0.0, 1.0);
+            if alpha > 0.0 {
+                paint(&mut buf[y * W + x], shade(d), alpha);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::points::Site;
+
+    fn camera(seq: Sequence) -> HighSpeedCamera {
+        HighSpeedCamera::new(CameraConfig::default(), seq, 3).unwrap()
+    }
+
+    #[test]
+    fn frames_are_400x300_with_a_dark_background_and_a_bright_hand() {
+        let mut cam = camera(Sequence::OpenClose);
+        let r = cam.render(0);
+        assert_eq!(r.frame.pixels().len(), PIXELS);
+        assert_eq!(r.frame.t_ns(), 500_000);
+        // Corner: background 3 +- 2 DN.
+        let corner: Vec<f64> = (0..40)
+            .flat_map(|y| (360..400).map(move |x| (x, y)))
+            .map(|(x, y)| f64::from(r.frame.at(x, y)))
+            .collect();
+        let mean = corner.iter().sum::<f64>() / corner.len() as f64;
+        assert!((mean - 3.0).abs() < 0.5, "{mean}");
+        assert!(corner.iter().all(|&v| v < 20.0));
+        // Every point in the frame and on a bright pixel.
+        for site in Site::ALL {
+            let p = r.truth.points.get(site);
+            assert!(
+                p.x > 0.0 && p.x < 400.0 && p.y > 0.0 && p.y < 300.0,
+                "{site:?} {p:?}"
+            );
+            assert!(r.frame.at(p.x as usize, p.y as usize) > 100, "{site:?}");
+        }
+        assert_eq!(r.truth.tip_over_hand, [false; 5]);
+    }
+
+    #[test]
+    fn fingers_are_about_15_px_wide_and_the_scale_is_0_7_mm_per_px() {
+        let mut cam = camera(Sequence::OpenClose);
+        let r = cam.render(0);
+        // A column across the middle finger's middle phalanx (fingers point right).
+        let h = cam.operator().sample(0.00025);
+        let [u, v] = h.pixels[10];
+        let [u2, v2] = h.pixels[11];
+        let (cx, cy) = (((u + u2) / 2.0) as usize, ((v + v2) / 2.0) as f64);
+        let lit = (0..300)
+            .filter(|&y| (f64::from(y as u32) - cy).abs() < 12.0)
+            .filter(|&y| r.frame.at(cx, y) >= 20)
+            .count();
+        assert!((13..=17).contains(&lit), "{lit} px");
+        // The middle phalanx is 1.05 x 1.07 x 26 mm long: 41.7 px at 0.7 mm/px.
+        let len = (u - u2).hypot(v - v2);
+        assert!((len - 1.05 * 1.07 * 26.0 / 0.7).abs() < 1.0, "{len}");
+    }
+
+    #[test]
+    fn rendering_is_deterministic_and_the_noise_changes_per_frame() {
+        let mut a = camera(Sequence::Power);
+        let mut b = camera(Sequence::Power);
+        assert_eq!(a.render(7), b.render(7));
+        let f7 = a.render(7).frame;
+        let f7b = a.render(7).frame.renumbered(8, f7.t_ns());
+        assert_eq!(f7, f7b.renumbered(7, f7.t_ns()));
+        assert_ne!(a.render(8).frame.pixels(), f7.pixels());
+    }
+
+    #[test]
+    fn motion_blur_spreads_a_moving_edge() {
+        // Halfway through the closure the tips move fastest; more sub-exposures give more
+        // intermediate (neither dark nor fully lit) pixels.
+        let count_mid = |n: u32| {
+            let cfg = CameraConfig {
+                sub_exposures: n,
+                read_noise: 0.0,
+                shot_gain: 0.0,
+                ..CameraConfig::default()
+            };
+            let mut cam = HighSpeedCamera::new(cfg, Sequence::Power, 3).unwrap();
+            let f = cam.render(75).frame;
+            f.pixels()
+                .iter()
+                .filter(|&&v| (30..90).contains(&v))
+                .count()
+        };
+        assert!(count_mid(5) > count_mid(1));
+    }
+
+    #[test]
+    fn brightness_scales_the_hand_not_the_background() {
+        let cfg = CameraConfig {
+            brightness: 0.5,
+            ..CameraConfig::default()
+        };
+        let mut dim = HighSpeedCamera::new(cfg, Sequence::OpenClose, 3).unwrap();
+        let mut full = camera(Sequence::OpenClose);
+        let (d, f) = (dim.render(0), full.render(0));
+        let p = f.truth.points.get(Site::Palm);
+        let (x, y) = (p.x as usize, p.y as usize);
+        let (vd, vf) = (f64::from(d.frame.at(x, y)), f64::from(f.frame.at(x, y)));
+        assert!((vd / vf - 0.5).abs() < 0.08, "{vd} {vf}");
+        assert!(vd > 20.0);
+    }
+
+    #[test]
+    fn bad_configs_and_frame_sizes_are_refused() {
+        let bad = CameraConfig {
+            exposure_ms: 2.0,
+            ..CameraConfig::default()
+        };
+        let e = HighSpeedCamera::new(bad, Sequence::Power, 0).err().unwrap();
+        assert!(e.to_string().contains("exposure_ms = 2"), "{e}");
+        let nan = CameraConfig {
+            i0: f64::NAN,
+            ..CameraConfig::default()
+        };
+        assert!(HighSpeedCamera::new(nan, Sequence::Power, 0).is_err());
+        assert!(Frame::new(0, 0, vec![0; 10]).is_err());
+        let pgm = Frame::black(0, 0).to_pgm();
+        assert!(pgm.starts_with(b"P5\n400 300\n255\n") && pgm.len() == 15 + PIXELS);
+    }
+
+    #[test]
+    fn signed_polygon_distance_is_negative_inside() {
+        let sq = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]];
+        assert_eq!(polygon_distance(&sq, [5.0, 5.0]), -5.0);
+        assert_eq!(polygon_distance(&sq, [13.0, 5.0]), 3.0);
+        assert_eq!(segment_distance([0.0, 0.0], [0.0, 0.0], [3.0, 4.0]), 5.0);
+    }
+}
