@@ -519,7 +519,7 @@ fn clear(buf: &mut [f32], [x0, y0, x1, y1]: [usize; 4]) {
     }
 }
 
-/// Distance from `p` to the segment a-b and the position along it.
+/// Distance from `p` to the segment a-b.
 fn segment_distance(a: [f32; 2], b: [f32; 2], p: [f32; 2]) -> f32 {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let (px, py) = (p[0] - a[0], p[1] - a[1]);
