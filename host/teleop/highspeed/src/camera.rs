@@ -649,7 +649,7 @@ mod tests {
         let h = cam.operator().sample(0.00025);
         let [u, v] = h.pixels[10];
         let [u2, v2] = h.pixels[11];
-        let (cx, cy) = (((u + u2) / 2.0) as usize, ((v + v2) / 2.0) as f64);
+        let (cx, cy) = (((u + u2) / 2.0) as usize, (v + v2) / 2.0);
         let lit = (0..300)
             .filter(|&y| (f64::from(y as u32) - cy).abs() < 12.0)
             .filter(|&y| r.frame.at(cx, y) >= 20)

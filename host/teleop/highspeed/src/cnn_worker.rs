@@ -8,7 +8,7 @@
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, TrySendError, sync_channel};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -86,16 +86,10 @@ impl CnnWorker {
         if self.busy.swap(true, Ordering::AcqRel) {
             return false;
         }
-        let sent = self
-            .jobs
-            .as_ref()
-            .map(|j| j.try_send(r.clone()))
-            .is_some_and(|s| {
-                !matches!(
-                    s,
-                    Err(TrySendError::Full(_) | TrySendError::Disconnected(_))
-                )
-            });
+        let sent = match &self.jobs {
+            Some(j) => j.try_send(r.clone()).is_ok(),
+            None => false,
+        };
         if !sent {
             self.busy.store(false, Ordering::Release);
         }
@@ -109,10 +103,7 @@ impl CnnWorker {
 
     /// The next finished result, if any. Never blocks.
     pub fn poll(&self) -> Option<WorkerResult> {
-        match self.results.try_recv() {
-            Ok(r) => Some(r),
-            Err(TryRecvError::Empty | TryRecvError::Disconnected) => None,
-        }
+        self.results.try_recv().ok()
     }
 
     /// Wait at most `timeout` for the next result (the high-accuracy mode's wait).

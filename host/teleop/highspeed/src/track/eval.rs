@@ -154,7 +154,7 @@ pub fn simulate(config: &EvalConfig, engine: &mut CnnEngine) -> Result<Run, Eval
                 period,
                 timeout_frames,
             } => {
-                if i as u64 % u64::from(period) == 0 {
+                if (i as u64).is_multiple_of(u64::from(period)) {
                     let start = ti.max(sched.free_at);
                     let arrival = start + sched.delay();
                     sched.free_at = arrival;

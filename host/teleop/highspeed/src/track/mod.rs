@@ -334,7 +334,7 @@ impl Tracker {
         match self.settings.mode {
             Mode::LowLatency => false,
             Mode::HighAccuracy { period, .. } => {
-                index % u64::from(period) == 0
+                index.is_multiple_of(u64::from(period))
                     && self.pending.is_none_or(|r| r.frame_index != index)
             }
         }
@@ -410,7 +410,7 @@ impl Tracker {
         let take = match cfg.mode {
             Mode::LowLatency => self.pending.take(),
             Mode::HighAccuracy { period, .. } => {
-                if index % u64::from(period) == 0 {
+                if index.is_multiple_of(u64::from(period)) {
                     let own = self.pending.is_some_and(|r| r.frame_index == index);
                     if !own {
                         out.cnn_timeout = true;
