@@ -5,11 +5,19 @@
 //! grasp type, an 80-byte UDP datagram per frame, and a 1 kHz PD controller on a simulated
 //! 10-DoF three-finger hand.
 
+pub mod camera;
+pub mod cnn;
+pub mod cnn_dataset;
+pub mod cnn_worker;
 pub mod controller;
 pub mod debounce;
+pub mod delay;
 pub mod features;
 pub mod link;
+pub mod oracle;
 pub mod plant;
 pub mod points;
+pub mod sequence;
 pub mod timeline;
+pub mod track;
 pub mod tree;

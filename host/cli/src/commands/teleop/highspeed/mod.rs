@@ -1,8 +1,13 @@
-//! `inhand teleop highspeed ...`: the 1 kHz high-speed hand pipeline of the high-speed hand
-//! paper (`docs/teleop/highspeed.md`).
+//! `inhand teleop highspeed ...`: the 1 kHz pipeline of the high-speed hand paper
+//! (`docs/teleop/highspeed.md`): the 1000 fps camera's frames and the CNN's dataset, the CNN's
+//! training, the tracking experiment of Table 2, the grasp-type tree, the hand's step responses
+//! and the end-to-end timeline.
 
 pub mod latency;
 pub mod step;
+pub mod synth;
+pub mod track;
+pub mod train;
 pub mod tree;
 
 use anyhow::Result;
@@ -10,6 +15,14 @@ use anyhow::Result;
 /// `inhand teleop highspeed ...`.
 #[derive(clap::Subcommand)]
 pub enum HighspeedCommand {
+    /// Render a sequence's frames (PGM) with their ground truth (gt.csv), and the CNN's
+    /// training dataset.
+    Synth(synth::Args),
+    /// Train the fingertip CNN on the dataset (needs the `train` feature).
+    Train(train::Args),
+    /// Table 2: the fused points against the hold-last-CNN baseline, the CNN on every frame
+    /// and the ground truth.
+    Track(track::Args),
     /// The grasp-type tree: leave-one-out accuracy against depth 1-10 on the synthetic
     /// paper-sized feature set, the chosen depth, the tree.
     Tree(tree::Args),
@@ -23,6 +36,9 @@ pub enum HighspeedCommand {
 
 pub fn run(c: HighspeedCommand) -> Result<()> {
     match c {
+        HighspeedCommand::Synth(a) => synth::run(a),
+        HighspeedCommand::Train(a) => train::run(a),
+        HighspeedCommand::Track(a) => track::run(a),
         HighspeedCommand::Tree(a) => tree::run(a),
         HighspeedCommand::Step(a) => step::run(a),
         HighspeedCommand::Latency(a) => latency::run(a),
