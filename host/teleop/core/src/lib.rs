@@ -10,7 +10,9 @@
 //!   with fault injection, serial links (section 5);
 //! - [`runtime`]: pipeline stages, live runs, MCAP recordings and bit-exact replay, latency
 //!   breakdowns (section 6);
-//! - [`metrics`]: error metrics, lag, latency statistics (section 7).
+//! - [`metrics`]: error metrics, lag, latency statistics (section 7);
+//! - [`tensors`]: named float32 tensors and their safetensors bytes, for the pipelines' networks
+//!   (section 6).
 
 pub mod clock;
 pub mod filter;
@@ -19,4 +21,5 @@ pub mod landmarks;
 pub mod metrics;
 pub mod operator;
 pub mod runtime;
+pub mod tensors;
 pub mod transport;

@@ -22,8 +22,10 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use inhand_teleop::tensors::{self, TensorsError};
+
 use inhand_rng::{Rng, mix};
-use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use safetensors::SafeTensors;
 use serde::{Deserialize, Serialize};
 
 use crate::camera::{Frame, PIXELS, Rendered};
@@ -106,12 +108,8 @@ impl Head {
     }
 }
 
-/// One named tensor of the weights.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Tensor {
-    pub shape: Vec<usize>,
-    pub data: Vec<f32>,
-}
+/// One named tensor of the weights (the core's, shared by the pipelines' networks).
+pub use inhand_teleop::tensors::Tensor;
 
 /// The network's weights and its forward pass.
 #[derive(Clone, Debug, PartialEq)]
@@ -283,26 +281,7 @@ impl Cnn {
     /// The safetensors bytes, with `metadata` (and the head) in the header.
     pub fn to_safetensors(&self, mut metadata: BTreeMap<String, String>) -> Vec<u8> {
         metadata.insert("head".into(), self.head.name().into());
-        let bytes: Vec<(String, Vec<usize>, Vec<u8>)> = self
-            .tensors()
-            .into_iter()
-            .map(|(n, t)| {
-                (
-                    n,
-                    t.shape,
-                    t.data.iter().flat_map(|v| v.to_le_bytes()).collect(),
-                )
-            })
-            .collect();
-        let views: Vec<(String, TensorView)> = bytes
-            .iter()
-            .map(|(n, s, b)| {
-                let view = TensorView::new(Dtype::F32, s.clone(), b).expect("shape matches data");
-                (n.clone(), view)
-            })
-            .collect();
-        safetensors::serialize(views, Some(metadata.into_iter().collect()))
-            .expect("f32 tensors serialize")
+        tensors::encode(self.tensors(), metadata)
     }
 
     /// Parse safetensors bytes; the head comes from the header's `head` (default the paper's).
@@ -322,30 +301,15 @@ impl Cnn {
             Some("dense64") => Head::Dense64,
             Some(other) => return Err(bad(format!("unknown head {other:?}"))),
         };
-        let st = SafeTensors::deserialize(bytes).map_err(|e| bad(e.to_string()))?;
-        let mut map = BTreeMap::new();
-        for (name, view) in st.tensors() {
-            if view.dtype() != Dtype::F32 {
-                return Err(CnnError::Shape {
-                    path: origin.to_path_buf(),
-                    tensor: name,
-                    found: format!("{:?}", view.dtype()),
-                    expected: "F32".into(),
-                });
-            }
-            let data = view
-                .data()
-                .chunks_exact(4)
-                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                .collect();
-            map.insert(
-                name,
-                Tensor {
-                    shape: view.shape().to_vec(),
-                    data,
-                },
-            );
-        }
+        let map = tensors::decode(bytes).map_err(|e| match e {
+            TensorsError::Format(reason) => bad(reason),
+            TensorsError::NotF32 { tensor, dtype, .. } => CnnError::Shape {
+                path: origin.to_path_buf(),
+                tensor,
+                found: dtype,
+                expected: "F32".into(),
+            },
+        })?;
         Cnn::from_tensors(head, map, origin)
     }
 

@@ -19,7 +19,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use inhand_teleop::tensors::{self, TensorsError};
+
 use serde::{Deserialize, Serialize};
 
 use super::CLASSES;
@@ -93,12 +94,8 @@ impl Architecture {
     }
 }
 
-/// One named tensor: its shape and row-major values.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Tensor {
-    pub shape: Vec<usize>,
-    pub data: Vec<f32>,
-}
+/// One named tensor of the weights (the core's, shared by the pipelines' networks).
+pub use inhand_teleop::tensors::Tensor;
 
 #[derive(Clone, Debug, PartialEq)]
 struct GruLayer {
@@ -239,33 +236,22 @@ impl GruNet {
         bytes: &[u8],
         origin: &Path,
     ) -> Result<GruNet, GestureError> {
-        let st = SafeTensors::deserialize(bytes).map_err(|e| GestureError::Safetensors {
-            path: origin.to_path_buf(),
-            reason: e.to_string(),
+        let map = tensors::decode(bytes).map_err(|e| match e {
+            TensorsError::Format(reason) => GestureError::Safetensors {
+                path: origin.to_path_buf(),
+                reason,
+            },
+            TensorsError::NotF32 {
+                tensor,
+                shape,
+                dtype,
+            } => GestureError::Shape {
+                path: origin.to_path_buf(),
+                tensor,
+                found: format!("{shape:?} {dtype}"),
+                expected: format!("{shape:?} F32"),
+            },
         })?;
-        let mut map = BTreeMap::new();
-        for (name, view) in st.tensors() {
-            if view.dtype() != Dtype::F32 {
-                return Err(GestureError::Shape {
-                    path: origin.to_path_buf(),
-                    tensor: name,
-                    found: format!("{:?} {:?}", view.shape(), view.dtype()),
-                    expected: format!("{:?} F32", view.shape()),
-                });
-            }
-            let data = view
-                .data()
-                .chunks_exact(4)
-                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                .collect();
-            map.insert(
-                name,
-                Tensor {
-                    shape: view.shape().to_vec(),
-                    data,
-                },
-            );
-        }
         GruNet::from_tensors(arch, map, origin)
     }
 
@@ -320,25 +306,7 @@ impl GruNet {
 
     /// The safetensors bytes of the weights, with `metadata` in the header.
     pub fn to_safetensors(&self, metadata: BTreeMap<String, String>) -> Vec<u8> {
-        let tensors = self.tensors();
-        let bytes: Vec<(String, Vec<usize>, Vec<u8>)> = tensors
-            .into_iter()
-            .map(|(n, t)| {
-                let b = t.data.iter().flat_map(|v| v.to_le_bytes()).collect();
-                (n, t.shape, b)
-            })
-            .collect();
-        let views: Vec<(String, TensorView)> = bytes
-            .iter()
-            .map(|(n, s, b)| {
-                (
-                    n.clone(),
-                    TensorView::new(Dtype::F32, s.clone(), b).expect("shape matches the data"),
-                )
-            })
-            .collect();
-        safetensors::serialize(views, Some(metadata.into_iter().collect()))
-            .expect("finite f32 tensors serialize")
+        tensors::encode(self.tensors(), metadata)
     }
 
     /// Write the weights to `path` (through a temporary file).
