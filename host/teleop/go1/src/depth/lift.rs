@@ -5,7 +5,14 @@
 //! Per keypoint: `u = x W`, `v = y H` (Eq. 1); the depth is the median of the valid pixels
 //! (inside the hand's depth range) in a window around `(floor u, floor v)`; the palm depth is
 //! the median of the palm keypoints' depths, and a keypoint whose depth is farther than the
-//! gate from it is refused (a stray ceiling pixel, a flying pixel). A keypoint without an
+//! gate from it is refused (a stray ceiling pixel, a flying pixel). The palm face keypoints'
+//! depths (the wrist and the four MCPs) are then checked against each other, leave one out: the
+//! palm is flat, so the depths of its skin over those keypoints lie on one plane, which in the
+//! image is `1 / Z = a u' + b v' + c` (`u' = (u - c_x) / f_x`, `v'` likewise). Each is
+//! predicted by the plane through the others; the one farthest from its prediction is refused
+//! when that exceeds the plane tolerance (its window saw another surface: the thumb in front of
+//! the index MCP, the hand's edge at a steep tilt) and takes the plane's depth on its ray. A
+//! keypoint without an
 //! accepted depth takes, in order: a measured bone neighbour's depth plus MediaPipe's relative
 //! depth difference; the palm depth plus the relative depth to the palm; its own last depth
 //! (when the palm itself had to be held). Then Eqs. 2-4 back-project and Eq. 5 turns the
@@ -41,11 +48,19 @@ pub struct LiftConfig {
     pub gate_m: f64,
     /// How many frames a last depth stays usable.
     pub hold_frames: u32,
+    /// Largest distance of a palm face keypoint's depth from the plane through the other palm
+    /// face keypoints' depths, metres; beyond it its window saw another surface.
+    pub palm_plane_tol_m: f64,
+    /// The same with three or four palm face depths, against MediaPipe's relative depths
+    /// (noisier than the plane), metres.
+    pub palm_relative_tol_m: f64,
 }
 
 impl Default for LiftConfig {
     /// A 5x5 window with at least 3 valid pixels, hand depths 0.2-1.0 m, a 0.1 m gate, last
-    /// depths usable for 15 frames (0.5 s at 30 fps). All *assumptions*
+    /// depths usable for 15 frames (0.5 s at 30 fps), palm face tolerances of 8 mm (plane) and
+    /// 12 mm (relative depths). All
+    /// *assumptions*
     /// (`docs/teleop/go1.md` section 2.3).
     fn default() -> Self {
         Self {
@@ -54,6 +69,8 @@ impl Default for LiftConfig {
             hand_range_m: [0.2, 1.0],
             gate_m: 0.1,
             hold_frames: 15,
+            palm_plane_tol_m: 0.008,
+            palm_relative_tol_m: 0.012,
         }
     }
 }
@@ -63,6 +80,9 @@ impl Default for LiftConfig {
 pub enum DepthSource {
     /// The window median (or the frame's own depth), within the gate.
     Measured,
+    /// A palm face keypoint whose window median was off the plane of the other palm face
+    /// keypoints' depths: that plane's depth on its ray.
+    PalmPlane,
     /// A measured bone neighbour's depth plus the relative-depth difference.
     Neighbour,
     /// The palm depth plus the relative depth to the palm.
@@ -131,12 +151,126 @@ pub struct LiftStats {
     pub palm_held: u64,
     /// Keypoints by depth source.
     pub measured: u64,
+    pub palm_plane: u64,
     pub neighbour: u64,
     pub palm: u64,
     pub last: u64,
     pub outside: u64,
     /// Window medians refused by the gate.
     pub gated: u64,
+    /// Palm face keypoints' depths refused as off the plane of the other palm face keypoints.
+    pub off_plane: u64,
+}
+
+/// The keypoints on the palm's flat face whose depths are checked against each other's plane:
+/// the wrist and the four finger MCPs (the thumb's CMC sits under the thumb's own surface).
+pub const PALM_FACE_KEYPOINTS: [usize; 5] = [0, 5, 9, 13, 17];
+
+/// The depth at normalised image coordinates `at = [u', v']` (`u' = (u - c_x) / f_x`) of the
+/// plane fitted by least squares to `pts` (`[u', v', Z]`), in the form that is linear in the
+/// image, `1 / Z = a u' + b v' + c` (a plane `n . P = d` through the camera's rays). `None` if
+/// fewer than three points, if their image positions are too close to a line (the smallest
+/// spread below 0.01, about 4.5 mm at 0.45 m), or if the plane does not give a positive
+/// finite depth at `at`.
+pub fn plane_depth(pts: &[[f64; 3]], at: [f64; 2]) -> Option<f64> {
+    let n = pts.len();
+    if n < 3 {
+        return None;
+    }
+    let nf = n as f64;
+    let mean = |i: usize| pts.iter().map(|p| p[i]).sum::<f64>() / nf;
+    let (mu, mv) = (mean(0), mean(1));
+    let mw = pts.iter().map(|p| 1.0 / p[2]).sum::<f64>() / nf;
+    let (mut suu, mut suv, mut svv, mut suw, mut svw) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for p in pts {
+        let (du, dv, dw) = (p[0] - mu, p[1] - mv, 1.0 / p[2] - mw);
+        suu += du * du;
+        suv += du * dv;
+        svv += dv * dv;
+        suw += du * dw;
+        svw += dv * dw;
+    }
+    let det = suu * svv - suv * suv;
+    let tr = suu + svv;
+    let lmin = (tr - (tr * tr - 4.0 * det).max(0.0).sqrt()) / 2.0;
+    if !(lmin / nf >= 1e-4) {
+        return None;
+    }
+    let a = (suw * svv - svw * suv) / det;
+    let b = (svw * suu - suw * suv) / det;
+    let w = mw + a * (at[0] - mu) + b * (at[1] - mv);
+    let z = 1.0 / w;
+    (z.is_finite() && z > 0.0).then_some(z)
+}
+
+/// Leave one out on the palm face: `pts[i] = (keypoint, [u', v', Z])` for the measured palm face
+/// keypoints. With at least five, each is left out in turn and [`plane_depth`] of the others
+/// is checked on those others (the largest of their distances from it); the keypoint whose
+/// leaving out makes the others fit best is returned with its plane's depth if its own
+/// distance from that plane exceeds `tol`. Judging a removal by how well the rest fit, not by
+/// the left-out keypoint's own residual, keeps a wrong depth inside the fit from pushing the
+/// plane far off at the keypoints at the end of the MCP row. With four, a plane through three
+/// always fits, so which one is off cannot be told by the plane: see
+/// [`palm_relative_outlier`].
+pub fn palm_plane_outlier(pts: &[(usize, [f64; 3])], tol: f64) -> Option<(usize, f64)> {
+    if pts.len() < 5 {
+        return None;
+    }
+    let mut others = Vec::with_capacity(pts.len());
+    // (keypoint, largest residual of the others, own residual, own prediction)
+    let mut best: Option<(usize, f64, f64, f64)> = None;
+    for (i, &(k, p)) in pts.iter().enumerate() {
+        others.clear();
+        others.extend(
+            pts.iter()
+                .enumerate()
+                .filter(|&(j, _)| j != i)
+                .map(|(_, q)| q.1),
+        );
+        let Some(pred) = plane_depth(&others, [p[0], p[1]]) else {
+            continue;
+        };
+        let fit = others
+            .iter()
+            .map(|q| plane_depth(&others, [q[0], q[1]]).map_or(f64::INFINITY, |z| (q[2] - z).abs()))
+            .fold(0.0, f64::max);
+        let own = (p[2] - pred).abs();
+        if fit.is_finite() && own.is_finite() && best.is_none_or(|b| fit < b.1) {
+            best = Some((k, fit, own, pred));
+        }
+    }
+    best.filter(|b| b.2 > tol).map(|b| (b.0, b.3))
+}
+
+/// Leave one out with MediaPipe's relative depths, for three or four measured palm face
+/// keypoints (too few for [`palm_plane_outlier`]): `pts[i] = (keypoint, Z, z)`, each predicted
+/// by every other as `Z_n + (z_k - z_n) scale` (`scale` metres per unit of z), its residual
+/// the distance from the median of those predictions. The one with the largest residual is
+/// returned with its median prediction if the residual exceeds `tol`: with one wrong depth
+/// among three, its residual is twice the others'.
+pub fn palm_relative_outlier(
+    pts: &[(usize, f64, f64)],
+    scale: f64,
+    tol: f64,
+) -> Option<(usize, f64)> {
+    if pts.len() < 3 {
+        return None;
+    }
+    let mut worst: Option<(usize, f64, f64)> = None;
+    for (i, &(k, zk, rk)) in pts.iter().enumerate() {
+        let mut pred: Vec<f64> = pts
+            .iter()
+            .enumerate()
+            .filter(|&(j, _)| j != i)
+            .map(|(_, &(_, zn, rn))| zn + (rk - rn) * scale)
+            .collect();
+        let p = median_of(&mut pred);
+        let r = (zk - p).abs();
+        if r.is_finite() && worst.is_none_or(|w| r > w.1) {
+            worst = Some((k, r, p));
+        }
+    }
+    worst.filter(|w| w.1 > tol).map(|w| (w.0, w.2))
 }
 
 /// The median of the valid values (inside `range`) among the pixels of the window of side
@@ -240,6 +374,20 @@ impl Lifter {
             });
         }
         check("gate_m", cfg.gate_m, 1e-3, 10.0, "must be in [1 mm, 10 m]")?;
+        check(
+            "palm_plane_tol_m",
+            cfg.palm_plane_tol_m,
+            1e-3,
+            1.0,
+            "must be in [1 mm, 1 m]",
+        )?;
+        check(
+            "palm_relative_tol_m",
+            cfg.palm_relative_tol_m,
+            1e-3,
+            1.0,
+            "must be in [1 mm, 1 m]",
+        )?;
         Ok(Self {
             cfg,
             intrinsics,
@@ -382,6 +530,28 @@ impl Lifter {
                 used.iter().sum::<f64>() / used.len() as f64
             }
         };
+        // The palm face is flat: a depth off the plane of the others saw another surface.
+        let [_, fy, cx, cy] = self.intrinsics.pinhole();
+        let face: Vec<(usize, [f64; 3])> = PALM_FACE_KEYPOINTS
+            .iter()
+            .filter_map(|&k| z[k].map(|zk| (k, [(pix[k][0] - cx) / fx, (pix[k][1] - cy) / fy, zk])))
+            .collect();
+        let off = if face.len() >= 5 {
+            palm_plane_outlier(&face, self.cfg.palm_plane_tol_m)
+        } else {
+            let rel: Vec<(usize, f64, f64)> =
+                face.iter().map(|&(k, p)| (k, p[2], zrel[k])).collect();
+            palm_relative_outlier(&rel, scale, self.cfg.palm_relative_tol_m)
+        };
+        if let Some((k, pred)) = off {
+            self.stats.off_plane += 1;
+            if (pred - palm_z).abs() <= self.cfg.gate_m {
+                z[k] = Some(pred);
+                source[k] = DepthSource::PalmPlane;
+            } else {
+                z[k] = None;
+            }
+        }
         let measured = z;
         for k in 0..LANDMARKS {
             if measured[k].is_some() {
@@ -423,6 +593,7 @@ impl Lifter {
             world_m[k] = [y, -x, zc];
             match source[k] {
                 DepthSource::Measured => self.stats.measured += 1,
+                DepthSource::PalmPlane => self.stats.palm_plane += 1,
                 DepthSource::Neighbour => self.stats.neighbour += 1,
                 DepthSource::Palm => self.stats.palm += 1,
                 DepthSource::Last => self.stats.last += 1,
@@ -433,7 +604,10 @@ impl Lifter {
         for k in 0..LANDMARKS {
             if matches!(
                 source[k],
-                DepthSource::Measured | DepthSource::Neighbour | DepthSource::Palm
+                DepthSource::Measured
+                    | DepthSource::PalmPlane
+                    | DepthSource::Neighbour
+                    | DepthSource::Palm
             ) {
                 self.last[k] = Some((camera_m[k][2], 0));
             }

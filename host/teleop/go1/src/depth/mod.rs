@@ -15,7 +15,10 @@
 pub mod lift;
 mod render;
 
-pub use lift::{DepthInput, DepthSource, LiftConfig, LiftStats, LiftedHand, Lifter};
+pub use lift::{
+    DepthInput, DepthSource, LiftConfig, LiftStats, LiftedHand, Lifter, palm_plane_outlier,
+    palm_relative_outlier, plane_depth,
+};
 pub use render::{Capsule, DepthCamera, DepthNoise, HandScene, ray_capsule, ray_triangle};
 
 /// Why a depth camera, an image or a lifting configuration was refused.

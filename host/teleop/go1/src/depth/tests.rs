@@ -2,7 +2,7 @@ use inhand_teleop::landmarks::format::{Hand, Handedness};
 use inhand_teleop::operator::{HandTruth, JointAngles, Operator, Profile, Script, palm_tilt};
 use proptest::prelude::*;
 
-use super::lift::{PALM_KEYPOINTS, window_median};
+use super::lift::{PALM_FACE_KEYPOINTS, PALM_KEYPOINTS, window_median};
 use super::*;
 
 fn operator(tilt_deg: f64, azimuth_deg: f64) -> Operator {
@@ -321,6 +321,89 @@ fn bad_lift_configs_are_refused() {
         bad(|c| c.hand_range_m = [0.5, 0.5]),
         DepthError::Invalid { .. }
     ));
+    assert!(matches!(
+        bad(|c| c.palm_plane_tol_m = f64::NAN),
+        DepthError::Invalid {
+            field: "palm_plane_tol_m",
+            ..
+        }
+    ));
+    assert!(matches!(
+        bad(|c| c.palm_relative_tol_m = 0.0),
+        DepthError::Invalid {
+            field: "palm_relative_tol_m",
+            ..
+        }
+    ));
+}
+
+/// A palm tilted 55-60 deg toward 200 deg: the window of the index MCP sees the thumb, 20-50 mm
+/// in front of the palm's skin (all of the window at 60 deg, most of it at 55 deg). The palm
+/// face check refuses it and puts the index MCP on the plane of the wrist and the other MCPs.
+#[test]
+fn a_palm_window_on_another_surface_is_refused_by_the_palm_plane() {
+    let cam = ideal();
+    for tilt in [55.0, 60.0] {
+        let op = operator(tilt, 200.0);
+        let t = op.truth_of(0.0, &JointAngles::default());
+        let lm = landmarks(&t);
+        let img = cam.render_windows(&cam.scene(&t, op.profile().scale(), 1), &centres(&lm), 2);
+        let (u, v) = (
+            (lm[5][0] * 640.0).floor() as u32,
+            (lm[5][1] * 480.0).floor() as u32,
+        );
+        let raw = window_median(&img, u, v, 2, 3, [0.2, 1.0]).unwrap();
+        let mut l = lifter();
+        let h = l.lift(&lm, DepthInput::Image(&img)).unwrap();
+        assert_eq!(h.source[5], DepthSource::PalmPlane, "tilt {tilt}");
+        assert_eq!(l.stats().off_plane, 1);
+        // The other palm face keypoints read the skin 20-30 mm in front of the keypoint; so
+        // does the index MCP now, where its window read the thumb.
+        let front = |z: f64| t.keypoints[5][2] - z;
+        assert!(front(raw) > 0.04, "tilt {tilt}: raw {raw}");
+        assert!(
+            (0.015..0.032).contains(&front(h.camera_m[5][2])),
+            "tilt {tilt}: {h:?}"
+        );
+        for k in PALM_FACE_KEYPOINTS.into_iter().filter(|&k| k != 5) {
+            assert_eq!(
+                h.source[k],
+                DepthSource::Measured,
+                "tilt {tilt}, keypoint {k}"
+            );
+        }
+    }
+    // The 20-deg frame of the other tests has every palm window on the palm: nothing refused.
+    let (_, lm, img) = frame(&cam, 1);
+    let mut l = lifter();
+    l.lift(&lm, DepthInput::Image(&img)).unwrap();
+    assert_eq!(l.stats().off_plane, 0);
+}
+
+/// With three or four palm face depths the plane cannot tell which is off; MediaPipe's relative
+/// depths can.
+#[test]
+fn with_few_palm_depths_the_relative_depths_find_the_wrong_one() {
+    // Z = 0.45 + 0.1 z (scale 0.1 m per unit); keypoint 5 reads 25 mm in front.
+    let pts = [
+        (0, 0.45, 0.0),
+        (5, 0.45 + 0.1 * 0.05 - 0.025, 0.05),
+        (9, 0.45 + 0.1 * 0.2, 0.2),
+    ];
+    let (k, pred) = palm_relative_outlier(&pts, 0.1, 0.012).unwrap();
+    assert_eq!(k, 5);
+    assert!((pred - 0.455).abs() < 1e-12, "{pred}");
+    assert_eq!(palm_relative_outlier(&pts[..2], 0.1, 0.012), None);
+    let consistent = [(0, 0.45, 0.0), (5, 0.457, 0.05), (9, 0.47, 0.2)];
+    assert_eq!(palm_relative_outlier(&consistent, 0.1, 0.012), None);
+    // Collinear image positions give no plane.
+    assert_eq!(
+        plane_depth(
+            &[[0.0, 0.0, 0.4], [0.1, 0.0, 0.5], [0.2, 0.0, 0.6]],
+            [0.0, 0.1]
+        ),
+        None
+    );
 }
 
 /// The window median by sorting every valid value: the plain reference.
@@ -357,6 +440,50 @@ fn median_reference(
 }
 
 proptest! {
+    /// The plane fitted in `1 / Z = a u' + b v' + c` is the 3D plane: points of a random plane
+    /// in front of the camera give back its depth on any ray, and of five points laid out as a
+    /// palm's wrist and MCP row, an MCP moved off the plane is found and put back.
+    #[test]
+    fn the_palm_plane_is_the_3d_plane(
+        nx in -0.8f64..0.8, ny in -0.8f64..0.8, d in 0.3f64..0.6,
+        uv in proptest::collection::vec((-0.3f64..0.3, -0.3f64..0.3), 5),
+        at in (-0.3f64..0.3, -0.3f64..0.3),
+        bad in 1usize..5, off in prop_oneof![-0.05f64..-0.015, 0.015f64..0.05],
+    ) {
+        // The plane n . P = d with n = (nx, ny, 1): the depth on the ray (u', v', 1).
+        let depth = |u: f64, v: f64| d / (nx * u + ny * v + 1.0);
+        let pts: Vec<[f64; 3]> = uv.iter().map(|&(u, v)| [u, v, depth(u, v)]).collect();
+        // Well spread: the smallest spread of the image positions above the fit's limit.
+        let n = pts.len() as f64;
+        let (mu, mv) = (pts.iter().map(|p| p[0]).sum::<f64>() / n, pts.iter().map(|p| p[1]).sum::<f64>() / n);
+        let (mut suu, mut suv, mut svv) = (0.0, 0.0, 0.0);
+        for p in &pts {
+            suu += (p[0] - mu) * (p[0] - mu);
+            suv += (p[0] - mu) * (p[1] - mv);
+            svv += (p[1] - mv) * (p[1] - mv);
+        }
+        let tr = suu + svv;
+        let lmin = (tr - (tr * tr - 4.0 * (suu * svv - suv * suv)).max(0.0).sqrt()) / 2.0;
+        prop_assume!(lmin / n >= 4e-3);
+        let z = plane_depth(&pts, [at.0, at.1]).unwrap();
+        prop_assert!((z - depth(at.0, at.1)).abs() < 1e-9, "{} {}", z, depth(at.0, at.1));
+        let palm = [[0.0, 0.15], [-0.06, -0.05], [-0.02, -0.06], [0.02, -0.06], [0.06, -0.05]];
+        let mut moved: Vec<(usize, [f64; 3])> = palm
+            .iter()
+            .zip(&uv)
+            .enumerate()
+            .map(|(k, (p, j))| {
+                let (u, v) = (p[0] + j.0 / 30.0, p[1] + j.1 / 30.0);
+                (k, [u, v, depth(u, v)])
+            })
+            .collect();
+        let truth = moved[bad].1[2];
+        moved[bad].1[2] += off;
+        let (k, pred) = palm_plane_outlier(&moved, 0.008).unwrap();
+        prop_assert_eq!(k, bad);
+        prop_assert!((pred - truth).abs() < 1e-9);
+    }
+
     /// The selecting median equals the sorting one on random patches with holes and ceiling.
     #[test]
     fn window_median_matches_the_sorting_reference(

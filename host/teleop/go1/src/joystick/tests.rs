@@ -400,3 +400,18 @@ fn tilt_sweep_speed_is_monotone_in_tilt() {
     let full = s.steps.iter().find(|t| t.tilt_deg == 50.0).unwrap();
     assert!(full.mean_v > 0.95, "{full:?}");
 }
+
+/// Fig. 9b at the azimuths where the index MCP's window sees the thumb or the hand's edge at
+/// 55-60 deg of tilt (150, 200, 240 deg): with the palm face check the speed stays monotone
+/// and reaches 1 there.
+#[test]
+fn tilt_sweep_is_monotone_where_the_index_mcp_window_sees_another_surface() {
+    for az in [150.0, 200.0, 240.0] {
+        let s = tilt_sweep(&SweepSetup::standard(7).unwrap(), az, 60.0, 5.0, 8).unwrap();
+        assert!(s.monotone, "azimuth {az}: {:?}", s.steps);
+        assert!(s.spearman >= 0.98, "azimuth {az}: {}", s.spearman);
+        for t in s.steps.iter().filter(|t| t.tilt_deg >= 50.0) {
+            assert!(t.mean_v > 0.95, "azimuth {az}: {t:?}");
+        }
+    }
+}
