@@ -193,7 +193,7 @@ pub fn plane_depth(pts: &[[f64; 3]], at: [f64; 2]) -> Option<f64> {
     let det = suu * svv - suv * suv;
     let tr = suu + svv;
     let lmin = (tr - (tr * tr - 4.0 * det).max(0.0).sqrt()) / 2.0;
-    if !(lmin / nf >= 1e-4) {
+    if lmin.is_nan() || lmin / nf < 1e-4 {
         return None;
     }
     let a = (suw * svv - svw * suv) / det;

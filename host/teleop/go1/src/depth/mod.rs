@@ -10,7 +10,8 @@
 //!   growing with depth squared), holes, stray ceiling pixels and flying pixels at the hand's
 //!   edges against the ceiling; the whole image or only the windows the lifting reads;
 //! - [`lift`]: Eqs. 1-5 with a median of the valid pixels in a window, a gate against the palm
-//!   depth and fallbacks, never a NaN out.
+//!   depth, a check of the palm face keypoints' depths against each other's plane, and
+//!   fallbacks, never a NaN out.
 
 pub mod lift;
 mod render;
