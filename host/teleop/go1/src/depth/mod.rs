@@ -4,8 +4,8 @@
 //!
 //! - [`Intrinsics`]: the pinhole of the aligned colour and depth streams (RealSense D435i-like
 //!   at 640x480: fx = fy = 615 px, principal point at the centre);
-//! - [`DepthCamera`]: renders the synthetic operator's hand (bones as capsules, the palm as
-//!   capsules between its keypoints) in front of a flat ceiling into a [`DepthImage`] of
+//! - [`DepthCamera`]: renders the synthetic operator's hand (bones as capsules, the palm as a
+//!   flat face over the wrist, the thumb's CMC and the four MCPs) in front of a flat ceiling into a [`DepthImage`] of
 //!   millimetres (0 = no data, as the camera's z16 stream), with the D400 noise model (error
 //!   growing with depth squared), holes, stray ceiling pixels and flying pixels at the hand's
 //!   edges against the ceiling; the whole image or only the windows the lifting reads;
