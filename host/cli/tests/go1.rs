@@ -89,7 +89,7 @@ fn run_in_simulation_walks_and_switches_to_the_arm() {
 /// A recording of the synthetic operator seen by the depth camera, each hand carrying the
 /// depth at its keypoints (`depth_m`), as a user's depth camera would give it.
 fn depth_recording(path: &Path, seconds: f64) {
-    use inhand_teleop::landmarks::{Frame, Hand, NoiseConfig, SyntheticSource};
+    use inhand_teleop::landmarks::{NoiseConfig, SyntheticSource};
     use inhand_teleop::operator::{Operator, Profile};
     use inhand_teleop_go1::depth::DepthCamera;
     use inhand_teleop_go1::pipeline::default_script;
@@ -99,29 +99,17 @@ fn depth_recording(path: &Path, seconds: f64) {
         2,
         DepthCamera::d435i().intrinsics().operator_camera().unwrap(),
     );
-    let noise = NoiseConfig::clean().validate().unwrap();
+    // A depth camera without noise: every hand carries the true depth at its keypoints.
+    let noise = NoiseConfig {
+        depth_sigma_mm: Some(0.0),
+        ..NoiseConfig::clean()
+    }
+    .validate()
+    .unwrap();
     let mut src = SyntheticSource::new(op, noise, 2, Some(seconds));
     let mut out = String::new();
     while let Some(sf) = src.next_frame() {
-        let hands: Vec<Hand> = sf
-            .frame
-            .hands()
-            .iter()
-            .map(|h| {
-                let depth: [f64; 21] = std::array::from_fn(|k| sf.truth.keypoints[k][2]);
-                Hand::new(
-                    h.handedness(),
-                    h.score(),
-                    h.presence(),
-                    *h.landmarks(),
-                    *h.world(),
-                    Some(depth),
-                )
-                .unwrap()
-            })
-            .collect();
-        let f = Frame::new(sf.frame.t_ms(), sf.frame.frame(), hands).unwrap();
-        out.push_str(&f.to_json());
+        out.push_str(&sf.frame.to_json());
         out.push('\n');
     }
     std::fs::write(path, out).unwrap();

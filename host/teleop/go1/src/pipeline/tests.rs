@@ -60,7 +60,6 @@ fn the_default_script_walks_switches_tracks_and_comes_back() {
 
 #[test]
 fn recorded_frames_with_depth_take_the_lifting_path() {
-    use inhand_teleop::landmarks::{Frame, Hand};
     // The synthetic operator's frames, each hand given the true depth at its keypoints.
     let op = Operator::with_camera(
         Profile::builtin("adult_m").unwrap(),
@@ -68,28 +67,17 @@ fn recorded_frames_with_depth_take_the_lifting_path() {
         3,
         DepthCamera::d435i().intrinsics().operator_camera().unwrap(),
     );
-    let noise = NoiseConfig::clean().validate().unwrap();
+    // A depth camera without noise: every hand carries the true depth at its keypoints.
+    let noise = NoiseConfig {
+        depth_sigma_mm: Some(0.0),
+        ..NoiseConfig::clean()
+    }
+    .validate()
+    .unwrap();
     let mut src = SyntheticSource::new(op, noise, 3, Some(6.0));
     let mut frames = Vec::new();
     while let Some(sf) = src.next_frame() {
-        let hands: Vec<Hand> = sf
-            .frame
-            .hands()
-            .iter()
-            .map(|h| {
-                let depth: [f64; 21] = std::array::from_fn(|k| sf.truth.keypoints[k][2]);
-                Hand::new(
-                    h.handedness(),
-                    h.score(),
-                    h.presence(),
-                    *h.landmarks(),
-                    *h.world(),
-                    Some(depth),
-                )
-                .unwrap()
-            })
-            .collect();
-        frames.push(Frame::new(sf.frame.t_ms(), sf.frame.frame(), hands).unwrap());
+        frames.push(sf.frame);
     }
     let n = frames.len();
     let mut p = Pipeline::new(PipelineConfig {
