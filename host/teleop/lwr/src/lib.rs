@@ -16,6 +16,7 @@ pub mod hand;
 pub mod ik;
 pub mod lift;
 pub mod mapping;
+pub mod pipeline;
 pub mod recording;
 pub mod robot_pc;
 pub mod scene;

@@ -16,6 +16,7 @@ use std::net::SocketAddr;
 use std::time::Duration;
 
 use inhand_teleop::clock::Time;
+use inhand_teleop::transport::fault::{FaultConfig, FaultConfigError, FaultSpec, FaultyLink};
 use inhand_teleop::transport::udp::{DatagramLimit, UdpReceiver, UdpSender};
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
@@ -45,6 +46,8 @@ pub enum RobotPcError {
     Hand(#[from] HandError),
     #[error(transparent)]
     Command(#[from] CommandError),
+    #[error("robot PC setting fri_faults: {0}")]
+    FriFaults(#[from] FaultConfigError),
     #[error("the home configuration {joints:?} is outside the soft limits")]
     Home { joints: [f64; 7] },
     #[error("robot PC setting {field} = {value}: {reason}")]
@@ -68,6 +71,9 @@ pub struct RobotPcConfig {
     pub interpolator: InterpolatorConfig,
     pub fri: FriConfig,
     pub link: T2LinkConfig,
+    /// Faults injected into the remote's FRI answers (the core's injector; none by default):
+    /// a lost answer is a missed FRI cycle.
+    pub fri_faults: FaultSpec,
     /// Where the arm starts (rad).
     pub home: [f64; 7],
     /// How far the end effector backs off along its approach axis on release (m).
@@ -85,6 +91,7 @@ impl Default for RobotPcConfig {
             interpolator: InterpolatorConfig::default(),
             fri: FriConfig::default(),
             link: T2LinkConfig::default(),
+            fri_faults: FaultSpec::default(),
             home: [-2.356, 0.574, 0.0, -1.756, 0.0, 0.812, 0.0],
             retreat_m: 0.1,
             wall_wait: Duration::from_millis(200),
@@ -124,7 +131,7 @@ pub struct RobotPc {
     mapping: Mapping,
     ik: LwrIk,
     interp: JointInterpolator,
-    link: FriLink<UdpSender>,
+    link: FriLink<FaultyLink<UdpSender>>,
     sim: FriSim<UdpSender>,
     hand: Hand,
     db: GraspDb,
@@ -176,7 +183,13 @@ impl RobotPc {
             FriRobot::new(fri_settings, config.home),
             fri::sender(remote_rx.local_addr())?,
         )?;
-        let link = FriLink::new(remote_rx, fri::sender(sim.local_addr())?)?;
+        let link = FriLink::new(
+            remote_rx,
+            FaultyLink::new(
+                FaultConfig::new(config.fri_faults)?,
+                fri::sender(sim.local_addr())?,
+            ),
+        )?;
         let hand = Hand::standard()?;
         let db = GraspDb::standard();
         db.check(hand.kinematics(), hand.settings())?;
@@ -322,7 +335,11 @@ impl RobotPc {
         } else {
             *self.interp.setpoint()
         };
-        self.in_flight = usize::from(self.link.tick(now, &setpoint, 1, self.wall)?.is_some());
+        // The answers that left the injector this cycle (a lost one is a missed cycle).
+        let before = self.link.out_mut().sink().stats().sent;
+        self.link.tick(now, &setpoint, 1, self.wall)?;
+        self.link.out_mut().pump(now)?;
+        self.in_flight = (self.link.out_mut().sink().stats().sent - before) as usize;
         if self.link.remote().needs_rearm() {
             // Re-armed explicitly, at the measured joints, once the camera link is fresh.
             if let (Some(m), LinkCommand::Fresh(_)) = (self.link.last().copied(), self.t2.poll(now))
@@ -360,7 +377,7 @@ impl RobotPc {
     }
 
     /// The FRI remote's side, for tests that inject faults.
-    pub fn fri_link_mut(&mut self) -> &mut FriLink<UdpSender> {
+    pub fn fri_link_mut(&mut self) -> &mut FriLink<FaultyLink<UdpSender>> {
         &mut self.link
     }
 }
