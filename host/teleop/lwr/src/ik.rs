@@ -265,6 +265,10 @@ fn rz(t: f64) -> Matrix3<f64> {
     Rotation3::from_axis_angle(&Vector3::z_axis(), t).into_inner()
 }
 
+fn ry(t: f64) -> Matrix3<f64> {
+    Rotation3::from_axis_angle(&Vector3::y_axis(), t).into_inner()
+}
+
 fn rx(t: f64) -> Matrix3<f64> {
     Rotation3::from_axis_angle(&Vector3::x_axis(), t).into_inner()
 }
@@ -282,6 +286,29 @@ fn wrap(a: f64) -> f64 {
     } else {
         w
     }
+}
+
+/// The wrist's two branches for the forearm frame `r4`: `R_4^7 = r4^T R = Rz(q5) Rx(90) Rz(q6)
+/// Rx(-90) Rz(q7)`, cos q6 its (3,3) entry, q5 from its third column, q7 from what is left.
+fn wrist_joints(
+    r4: &Matrix3<f64>,
+    rotation: &Matrix3<f64>,
+    reference: &[f64; 7],
+) -> [(bool, [f64; 3]); 2] {
+    let m = r4.transpose() * rotation;
+    let q6_abs = m[(2, 2)].clamp(-1.0, 1.0).acos();
+    [true, false].map(|wrist_positive| {
+        let q6 = if wrist_positive { q6_abs } else { -q6_abs };
+        let s6 = q6.sin();
+        let q5 = if s6.abs() <= EXACT_SINGULAR {
+            // Joints 5 and 7 aligned: keep the reference's q5, q7 takes the rest.
+            reference[4]
+        } else {
+            (-m[(1, 2)] * s6.signum()).atan2(-m[(0, 2)] * s6.signum())
+        };
+        let rest = pair(q5, q6).transpose() * m;
+        (wrist_positive, [q5, q6, rest[(1, 0)].atan2(rest[(0, 0)])])
+    })
 }
 
 impl LwrIk {
@@ -459,20 +486,7 @@ impl LwrIk {
                 let (a, b) = (g.d_ew * q4.sin(), g.d_se + g.d_ew * q4.cos());
                 let q2 = wrap(v.z.atan2(rho) - b.atan2(a));
                 let r4 = pair(q1, q2) * rx(-h) * rz(q4) * rx(h);
-                let m = r4.transpose() * rotation;
-                let c6 = m[(2, 2)].clamp(-1.0, 1.0);
-                let q6_abs = c6.acos();
-                for wrist_positive in [true, false] {
-                    let q6 = if wrist_positive { q6_abs } else { -q6_abs };
-                    let s6 = q6.sin();
-                    let q5 = if s6.abs() <= EXACT_SINGULAR {
-                        // Joints 5 and 7 aligned: keep the reference's q5, q7 takes the rest.
-                        reference[4]
-                    } else {
-                        (-m[(1, 2)] * s6.signum()).atan2(-m[(0, 2)] * s6.signum())
-                    };
-                    let rest = pair(q5, q6).transpose() * m;
-                    let q7 = rest[(1, 0)].atan2(rest[(0, 0)]);
+                for (wrist_positive, [q5, q6, q7]) in wrist_joints(&r4, rotation, reference) {
                     out.push((
                         [q1, q2, 0.0, q4, q5, q6, q7],
                         Branch {
@@ -487,6 +501,147 @@ impl LwrIk {
         Ok(out)
     }
 
+    /// The elbow angle for the wrist centre `w` and the shoulder angles of the reference
+    /// plane (q3 = 0, the shoulder pointing at W) for the elbow's sign; refuses W out of reach.
+    fn reference_plane(
+        &self,
+        w: &Vector3<f64>,
+        elbow_positive: bool,
+        q1_free: f64,
+    ) -> Result<(f64, f64, f64), IkError> {
+        let g = &self.geometry;
+        let v = w - Vector3::new(0.0, 0.0, g.d_bs);
+        let n2 = v.norm_squared();
+        let n = n2.sqrt();
+        if n > g.max_reach() + REACH_TOLERANCE_M || n < g.min_reach() - REACH_TOLERANCE_M {
+            return Err(IkError::Unreachable {
+                distance_m: n,
+                min_m: g.min_reach(),
+                max_m: g.max_reach(),
+            });
+        }
+        let c4 =
+            ((n2 - g.d_se * g.d_se - g.d_ew * g.d_ew) / (2.0 * g.d_se * g.d_ew)).clamp(-1.0, 1.0);
+        let q4 = if elbow_positive {
+            c4.acos()
+        } else {
+            -c4.acos()
+        };
+        let horizontal = v.x.hypot(v.y);
+        let q1 = if horizontal <= EXACT_SINGULAR {
+            q1_free
+        } else {
+            v.y.atan2(v.x)
+        };
+        let (a, b) = (g.d_ew * q4.sin(), g.d_se + g.d_ew * q4.cos());
+        Ok((q1, wrap(v.z.atan2(horizontal) - b.atan2(a)), q4))
+    }
+
+    /// The arm angle of `q` (radians): the angle about the shoulder-wrist axis (from S to W,
+    /// right-handed) from the reference plane's elbow (q3 = 0, the same elbow sign) to the
+    /// elbow of `q`. `None` with the elbow on the axis (stretched or folded) or W at S.
+    pub fn arm_angle(&self, q: &[f64; 7]) -> Option<f64> {
+        let g = &self.geometry;
+        let (p, r) = self.fk(q);
+        let w = p - r.column(2) * g.d_wf;
+        let v = w - Vector3::new(0.0, 0.0, g.d_bs);
+        let u = v.try_normalize(1e-12)?;
+        let (q1, q2, _) = self.reference_plane(&w, q[3] >= 0.0, q[0]).ok()?;
+        let perp = |e: Vector3<f64>| e - u * u.dot(&e);
+        let e0 = perp(pair(q1, q2).column(2).into_owned());
+        let e = perp(pair(q[0], q[1]).column(2).into_owned());
+        if e0.norm() < 1e-9 || e.norm() < 1e-9 {
+            return None;
+        }
+        Some(u.dot(&e0.cross(&e)).atan2(e0.dot(&e)))
+    }
+
+    /// Every candidate for the flange pose with the redundancy given by the arm angle `psi`
+    /// (the standard geometric solution of a 7-DoF S-R-S arm): the reference plane's shoulder
+    /// rotated by `psi` about the shoulder-wrist axis, `R_0^3 = Rot(u, psi) Rz(q1') Ry(-q2')`,
+    /// split into `Rz(q1) Ry(-q2) Rz(q3)` with two signs of q2 (the shoulder branch:
+    /// `shoulder_front` is the one that is the q3 = 0 solution at `psi = 0`), the elbow's two
+    /// signs and the wrist's two branches.
+    pub fn candidates_arm_angle(
+        &self,
+        w: &Vector3<f64>,
+        rotation: &Matrix3<f64>,
+        psi: f64,
+        reference: &[f64; 7],
+    ) -> Result<Vec<([f64; 7], Branch)>, IkError> {
+        if !psi.is_finite() {
+            return Err(IkError::NotFinite {
+                field: "arm_angle",
+                value: psi,
+            });
+        }
+        let g = &self.geometry;
+        let v = w - Vector3::new(0.0, 0.0, g.d_bs);
+        let h = std::f64::consts::FRAC_PI_2;
+        let mut out = Vec::with_capacity(8);
+        for elbow_positive in [true, false] {
+            let (q1r, q2r, q4) = self.reference_plane(w, elbow_positive, reference[0])?;
+            let turn = match v.try_normalize(1e-12) {
+                Some(u) => Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(u), psi)
+                    .into_inner(),
+                None => Matrix3::identity(),
+            };
+            let m = turn * pair(q1r, q2r);
+            // Rz(q1) Ry(b) Rz(q3) with b = -q2.
+            let sb_abs = (1.0 - m[(2, 2)] * m[(2, 2)]).max(0.0).sqrt();
+            let front_sign = if q2r > 0.0 { -1.0 } else { 1.0 };
+            for shoulder_front in [true, false] {
+                let s = if shoulder_front {
+                    front_sign
+                } else {
+                    -front_sign
+                };
+                let sb = s * sb_abs;
+                let b = sb.atan2(m[(2, 2)]);
+                let (q1, q3) = if sb_abs <= EXACT_SINGULAR {
+                    // Joints 1 and 3 aligned: keep the reference's q1, q3 takes the rest.
+                    let q1 = reference[0];
+                    let rest = (rz(q1) * ry(b)).transpose() * m;
+                    (q1, rest[(1, 0)].atan2(rest[(0, 0)]))
+                } else {
+                    (
+                        (m[(1, 2)] * s).atan2(m[(0, 2)] * s),
+                        (m[(2, 1)] * s).atan2(-m[(2, 0)] * s),
+                    )
+                };
+                let q2 = -b;
+                let r4 = pair(q1, q2) * rz(q3) * rx(-h) * rz(q4) * rx(h);
+                for (wrist_positive, [q5, q6, q7]) in wrist_joints(&r4, rotation, reference) {
+                    out.push((
+                        [q1, q2, q3, q4, q5, q6, q7],
+                        Branch {
+                            shoulder_front,
+                            elbow_positive,
+                            wrist_positive,
+                        },
+                    ));
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// The flange pose with the arm angle `psi` ([`LwrIk::arm_angle`]): the inside-limits
+    /// branch nearest to `reference`; refuses a wrist centre out of reach and a pose no branch
+    /// reaches inside the limits (`OutsideLimits`, naming the joint).
+    pub fn solve_arm_angle(
+        &self,
+        position: &Vector3<f64>,
+        rotation: &Matrix3<f64>,
+        psi: f64,
+        reference: &[f64; 7],
+    ) -> Result<LwrSolution, IkError> {
+        Self::check_target(position, rotation)?;
+        let w = position - rotation.column(2) * self.geometry.d_wf;
+        let candidates = self.candidates_arm_angle(&w, rotation, psi, reference)?;
+        self.pick(&w, candidates, reference, false)
+    }
+
     fn solve_wrist(
         &self,
         w: &Vector3<f64>,
@@ -495,6 +650,17 @@ impl LwrIk {
         saturated: bool,
     ) -> Result<LwrSolution, IkError> {
         let candidates = self.candidates(w, rotation, reference)?;
+        self.pick(w, candidates, reference, saturated)
+    }
+
+    /// The inside-limits candidate nearest to `reference`, or the refusal naming the joint.
+    fn pick(
+        &self,
+        w: &Vector3<f64>,
+        candidates: Vec<([f64; 7], Branch)>,
+        reference: &[f64; 7],
+        saturated: bool,
+    ) -> Result<LwrSolution, IkError> {
         let distance = |q: &[f64; 7]| -> f64 {
             q.iter()
                 .zip(reference)
@@ -705,8 +871,98 @@ mod tests {
             .prop_map(|(a, b, c, d, e, f)| [a, b, 0.0, c, d, e, f])
     }
 
+    /// Any configuration strictly inside the hard limits, q3 free, the elbow bent.
+    fn inside_any() -> impl Strategy<Value = [f64; 7]> {
+        let l = |d: f64| d.to_radians();
+        (
+            inside_q3_zero(),
+            joint(-l(170.0), l(170.0)),
+            prop_oneof![joint(l(6.0), l(120.0)), joint(-l(120.0), -l(6.0))],
+        )
+            .prop_map(|(mut q, q3, q4)| {
+                q[2] = q3;
+                q[3] = q4;
+                q
+            })
+    }
+
+    #[test]
+    fn the_arm_angle_at_zero_is_the_q3_zero_solution() {
+        let ik = solver();
+        let q = [0.4, 0.6, 0.0, -1.2, 0.3, 0.7, -0.2];
+        let (p, r) = ik.fk(&q);
+        // A q3 = 0 configuration lies in the reference plane: the shoulder pointing at the
+        // wrist centre (arm angle 0) or away from it (pi).
+        let own = ik.arm_angle(&q).unwrap();
+        assert!(own.abs() < 1e-9 || (own.abs() - std::f64::consts::PI).abs() < 1e-9);
+        let s = ik.solve_arm_angle(&p, &r, own, &q).unwrap();
+        for (a, b) in s.joints.iter().zip(q) {
+            assert!((a - b).abs() < 1e-9, "{:?}", s.joints);
+        }
+        let s = ik.solve_arm_angle(&p, &r, 0.0, &q).unwrap();
+        let front = ik.solve(&p, &r, &s.joints).unwrap();
+        for (a, b) in s.joints.iter().zip(front.joints) {
+            assert!((a - b).abs() < 1e-9, "{:?} vs {:?}", s.joints, front.joints);
+        }
+        // Turning the elbow keeps the flange and moves q3.
+        let s = ik.solve_arm_angle(&p, &r, own + 0.5, &q).unwrap();
+        assert!(s.joints[2].abs() > 0.1);
+        assert!(wrap(ik.arm_angle(&s.joints).unwrap() - own - 0.5).abs() < 1e-9);
+        let (p2, r2) = ik.fk(&s.joints);
+        assert!((p2 - p).norm() < 1e-9 && rotation_angle(&r2, &r) < 1e-9);
+        // The elbow turned far is refused by name, never returned outside the limits.
+        let tight = ik.with_limits(JointLimits::lwr_soft());
+        let far = tight.solve_arm_angle(&p, &r, 3.0, &q);
+        assert!(
+            matches!(far, Err(IkError::OutsideLimits { .. })) || far.is_ok_and(|s| tight.limits().contains(&s.joints)),
+        );
+        assert!(matches!(
+            ik.solve_arm_angle(&p, &r, f64::NAN, &q),
+            Err(IkError::NotFinite { field: "arm_angle", .. })
+        ));
+        assert!(matches!(
+            ik.solve_arm_angle(&Vector3::new(2.0, 0.0, 0.3), &r, 0.0, &q),
+            Err(IkError::Unreachable { .. })
+        ));
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(512))]
+
+        #[test]
+        fn fk_of_ik_with_the_arm_angle_is_the_pose(
+            q in inside_any(),
+            psi in -std::f64::consts::PI..std::f64::consts::PI,
+            reference in inside_any(),
+        ) {
+            let robot = lwr();
+            let ik = solver();
+            let target = robot.fk(&q).unwrap();
+            // Its own arm angle: a solution exists (q itself) and the nearest one is q.
+            let own = ik.arm_angle(&q).unwrap();
+            let s = ik.solve_arm_angle(&target.position, &target.rotation, own, &q).unwrap();
+            let d = s.joints.iter().zip(q).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            prop_assert!(d < 1e-6, "{:?} vs {:?}", s.joints, q);
+            // Any arm angle: inside the limits with the exact pose and that angle, or refused.
+            match ik.solve_arm_angle(&target.position, &target.rotation, psi, &reference) {
+                Ok(s) => {
+                    prop_assert!(ik.limits().contains(&s.joints));
+                    let got = robot.fk(&s.joints).unwrap();
+                    prop_assert!((got.position - target.position).norm() < 1e-9);
+                    prop_assert!(rotation_angle(&got.rotation, &target.rotation) < 1e-9);
+                    let a = ik.arm_angle(&s.joints).unwrap();
+                    prop_assert!(wrap(a - psi).abs() < 1e-7, "{} vs {}", a, psi);
+                }
+                Err(e) => prop_assert!(matches!(e, IkError::OutsideLimits { .. }), "{}", e),
+            }
+            // Every candidate reaches the pose, inside the limits or not.
+            let w = target.position - target.rotation.column(2) * ik.geometry().d_wf;
+            for (c, _) in ik.candidates_arm_angle(&w, &target.rotation, psi, &reference).unwrap() {
+                let (p, r) = ik.fk(&c);
+                prop_assert!((p - target.position).norm() < 1e-9);
+                prop_assert!(rotation_angle(&r, &target.rotation) < 1e-9);
+            }
+        }
 
         #[test]
         fn fk_of_ik_is_the_pose(q in inside_q3_zero(), reference in inside_q3_zero()) {
