@@ -582,8 +582,9 @@ impl LwrIk {
         for elbow_positive in [true, false] {
             let (q1r, q2r, q4) = self.reference_plane(w, elbow_positive, reference[0])?;
             let turn = match v.try_normalize(1e-12) {
-                Some(u) => Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(u), psi)
-                    .into_inner(),
+                Some(u) => {
+                    Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(u), psi).into_inner()
+                }
                 None => Matrix3::identity(),
             };
             let m = turn * pair(q1r, q2r);
@@ -914,11 +915,15 @@ mod tests {
         let tight = ik.with_limits(JointLimits::lwr_soft());
         let far = tight.solve_arm_angle(&p, &r, 3.0, &q);
         assert!(
-            matches!(far, Err(IkError::OutsideLimits { .. })) || far.is_ok_and(|s| tight.limits().contains(&s.joints)),
+            matches!(far, Err(IkError::OutsideLimits { .. }))
+                || far.is_ok_and(|s| tight.limits().contains(&s.joints)),
         );
         assert!(matches!(
             ik.solve_arm_angle(&p, &r, f64::NAN, &q),
-            Err(IkError::NotFinite { field: "arm_angle", .. })
+            Err(IkError::NotFinite {
+                field: "arm_angle",
+                ..
+            })
         ));
         assert!(matches!(
             ik.solve_arm_angle(&Vector3::new(2.0, 0.0, 0.3), &r, 0.0, &q),

@@ -421,13 +421,10 @@ impl Pipeline {
             MarkerSource::Camera => {
                 let mut scored = Vec::with_capacity(frames.len());
                 for f in &frames {
-                    let truth_m =
-                        self.reference
-                            .at(f.t_s)
-                            .ok_or(PipelineError::NoReference {
-                                frame: f.index,
-                                t_s: f.t_s,
-                            })?;
+                    let truth_m = self.reference.at(f.t_s).ok_or(PipelineError::NoReference {
+                        frame: f.index,
+                        t_s: f.t_s,
+                    })?;
                     scored.push(Scored {
                         out: f.camera.clone(),
                         truth_m,
@@ -749,7 +746,10 @@ mod tests {
             .collect();
         for q in &held {
             for (a, b) in q.iter().zip(held[0]) {
-                assert!((a - b).abs() < 1e-4, "the arm moved while the hand was away");
+                assert!(
+                    (a - b).abs() < 1e-4,
+                    "the arm moved while the hand was away"
+                );
             }
         }
         // Re-acquired: the markers and the code come back, and the command carries the wrist.
@@ -794,7 +794,10 @@ mod tests {
         c.faults.bad_calibration_frames = 1;
         assert!(matches!(
             Pipeline::new(c),
-            Err(PipelineError::Setting { field: "faults.bad_calibration_frames", .. })
+            Err(PipelineError::Setting {
+                field: "faults.bad_calibration_frames",
+                ..
+            })
         ));
     }
 
@@ -842,7 +845,12 @@ mod tests {
         assert!(r.fri.misses > 20, "{:?}", r.fri);
         // Two misses within 100 ms drop the robot to MONITOR; the robot PC re-arms each time.
         assert!(r.fri.quality_drops > 0, "{:?}", r.fri);
-        assert!(r.robot.rearms >= r.fri.quality_drops, "{:?} {:?}", r.robot, r.fri);
+        assert!(
+            r.robot.rearms >= r.fri.quality_drops,
+            "{:?} {:?}",
+            r.robot,
+            r.fri
+        );
         assert!(r.cycles_not_commanding > 0);
         assert!(r.grasp_right());
         let t = r.tracking.unwrap();
