@@ -423,3 +423,37 @@ fn lwr_ik_with_a_rotation_is_the_geometric_solution_with_q3_zero() {
     ]);
     assert!(err.contains("reachable shell"), "{err}");
 }
+
+#[test]
+fn lwr_ik_with_an_arm_angle_turns_the_elbow_and_keeps_the_pose() {
+    let (p, r) = fk_pose("0.4,-0.6,0,1.1,0.3,-0.8,0.5");
+    let v = json(&[
+        "robot",
+        "ik",
+        "--robot",
+        "kuka-lwr4",
+        "--position",
+        &csv(&p),
+        "--rotation",
+        &csv(&r),
+        "--arm-angle",
+        "0.4",
+        "--json",
+    ]);
+    let q = numbers(&v["joints"]);
+    assert!(q[2].abs() > 0.05, "q3 moved with the arm angle: {q:?}");
+    assert!(v["position_error_m"].as_f64().unwrap() < 1e-9, "{v}");
+    assert!(v["rotation_error_rad"].as_f64().unwrap() < 1e-9, "{v}");
+    // Not an LWR-like arm, or no rotation: refused.
+    let e = fails(&[
+        "robot",
+        "ik",
+        "--robot",
+        "kuka-lwr4",
+        "--position",
+        &csv(&p),
+        "--arm-angle",
+        "0.4",
+    ]);
+    assert!(e.contains("rotation"), "{e}");
+}

@@ -58,6 +58,10 @@ pub enum Command {
         /// Start joints, radians (default: the middle of each range).
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         from: Option<Vec<f64>>,
+        /// With an LWR-like arm and a rotation: the redundancy as the arm angle (radians, the
+        /// elbow's turn about the shoulder-wrist axis from the q3 = 0 plane) instead of q3 = 0.
+        #[arg(long, allow_hyphen_values = true, requires = "rotation")]
+        arm_angle: Option<f64>,
         /// Solve for the coupled actuator value u instead.
         #[arg(long)]
         coupled: bool,
@@ -92,6 +96,7 @@ fn geometric_ik(
     position: [f64; 3],
     rotation: [f64; 9],
     from: Option<&[f64]>,
+    arm_angle: Option<f64>,
 ) -> Result<IkReport> {
     let reference: [f64; 7] = match from {
         Some(f) => {
@@ -102,9 +107,11 @@ fn geometric_ik(
     };
     let p = Vector3::from(position);
     let r = Matrix3::from_row_slice(&rotation);
-    let s = solver
-        .solve(&p, &r, &reference)
-        .with_context(|| format!("{}: geometric IK", robot.name()))?;
+    let s = match arm_angle {
+        Some(psi) => solver.solve_arm_angle(&p, &r, psi, &reference),
+        None => solver.solve(&p, &r, &reference),
+    }
+    .with_context(|| format!("{}: geometric IK", robot.name()))?;
     let pose = robot.fk(&s.joints)?;
     Ok(IkReport {
         joints: s.joints.to_vec(),
@@ -173,6 +180,7 @@ pub fn run(c: Command) -> Result<()> {
             position,
             rotation,
             from,
+            arm_angle,
             coupled,
             json,
         } => {
@@ -188,9 +196,13 @@ pub fn run(c: Command) -> Result<()> {
                 (Some(rot), false) => LwrIk::for_robot(&r).ok().map(|solver| (solver, rot)),
                 _ => None,
             };
+            anyhow::ensure!(
+                arm_angle.is_none() || geometric.is_some(),
+                "--arm-angle: {name} is not an LWR-like 7-joint arm (or --coupled was given)"
+            );
             let (ik, closed_form) = match geometric {
                 Some((solver, rot)) => (
-                    geometric_ik(&r, &solver, position, rot, from.as_deref())?,
+                    geometric_ik(&r, &solver, position, rot, from.as_deref(), arm_angle)?,
                     true,
                 ),
                 None => {
@@ -207,7 +219,12 @@ pub fn run(c: Command) -> Result<()> {
                 return print_json(&ik);
             }
             let (method, how) = if closed_form {
-                ("geometric (q3 = 0)", "closed form".to_string())
+                let method = if arm_angle.is_some() {
+                    "geometric (arm angle)"
+                } else {
+                    "geometric (q3 = 0)"
+                };
+                (method, "closed form".to_string())
             } else {
                 let verdict = if ik.converged {
                     "converged"

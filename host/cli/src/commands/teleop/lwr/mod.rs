@@ -1,10 +1,11 @@
 //! `inhand teleop lwr ...`: the RGB-D marker pipeline of the arm-and-hand paper
 //! (`docs/teleop/lwr.md`): the camera side (a synthetic recording, the tracker on a recording,
-//! the accuracy against the reference) and the robot PC's side (the KUKA LWR 4+ and the DLR/HIT
-//! Hand II).
+//! the accuracy against the reference), the robot PC's side (the KUKA LWR 4+ and the DLR/HIT
+//! Hand II) and the whole chain end to end (`run`).
 
 pub mod hand;
 pub mod reach;
+pub mod run;
 pub mod vision;
 
 use anyhow::Result;
@@ -18,6 +19,9 @@ pub enum LwrCommand {
     /// Fig. 5/6, the robot side: a scripted wrist reach through T2CMD, mapping, IK and the
     /// FRI-like loop into the simulated LWR; the end effector against the mapped wrist.
     Reach(reach::Args),
+    /// The whole chain end to end: the operator performing a scenario, the camera side, the
+    /// command logic, T2CMD, the robot PC, the LWR and the hand; marker error, grasp, tracking.
+    Run(run::Args),
     /// Write a synthetic RGB-D recording (frames, intrinsics, the 60 Hz reference, labels).
     Synth(vision::SynthArgs),
     /// Run detection, tracking, 3-D lifting and the flexion bits over a recording (ours or
@@ -32,6 +36,7 @@ pub fn run(c: LwrCommand) -> Result<()> {
     match c {
         LwrCommand::Hand(a) => hand::run(a),
         LwrCommand::Reach(a) => reach::run(a),
+        LwrCommand::Run(a) => run::run(a),
         LwrCommand::Synth(a) => vision::synth(a),
         LwrCommand::Track(a) => vision::track(a),
         LwrCommand::Eval(a) => vision::eval(a),
