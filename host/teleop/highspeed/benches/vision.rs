@@ -21,6 +21,15 @@ fn render(c: &mut Criterion) {
             black_box(cam.render_into(i, &mut frame));
         })
     });
+    let mut group = c.benchmark_group("camera_reference");
+    group.sample_size(20);
+    group.bench_function("camera_render_reference_400x300_5_subexposures", |b| {
+        b.iter(|| {
+            i = (i + 1) % 1000;
+            black_box(cam.render_reference_into(i, &mut frame));
+        })
+    });
+    group.finish();
 }
 
 fn track(c: &mut Criterion) {

@@ -14,7 +14,7 @@
 //! the five fingertip pad centres and the palm centre at mid-exposure, in pixels.
 
 use inhand_rng::{Rng, mix};
-use inhand_teleop::operator::{Camera, JointAngles, Operator, OperatorError};
+use inhand_teleop::operator::{Camera, HandTruth, JointAngles, Operator, OperatorError};
 use nalgebra::{Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -235,7 +235,7 @@ const BONES: [[usize; 2]; 15] = [
 const NORMAL_TABLE: usize = 4096;
 
 /// A shape of one sub-exposure, in pixels.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct Capsule {
     a: [f32; 2],
     b: [f32; 2],
@@ -244,6 +244,7 @@ struct Capsule {
 }
 
 /// One sub-exposure's geometry.
+#[derive(Clone, Copy, Debug)]
 struct Scene {
     palm: [[f32; 2]; 6],
     palm_r: f32,
@@ -261,9 +262,15 @@ pub struct HighSpeedCamera {
     normals: Vec<f32>,
     /// Noise sigma per 8-bit intensity (read and shot noise together).
     sigma: [f32; 256],
+    /// The noisy value of an uncovered pixel (background only) for each noise draw.
+    dark: Vec<u8>,
     accum: Vec<f32>,
     layer: Vec<f32>,
     base: Vec<f32>,
+    /// The box `accum` may be non-zero in (the last fast render's).
+    dirty: [usize; 4],
+    /// The sub-exposures' geometry of the frame being rendered (kept to avoid allocation).
+    scenes: Vec<Scene>,
 }
 
 impl HighSpeedCamera {
@@ -300,7 +307,7 @@ impl HighSpeedCamera {
         seed: u64,
     ) -> HighSpeedCamera {
         let mut rng = Rng::new(mix(seed, 0xca3e));
-        let normals = (0..NORMAL_TABLE / 2)
+        let normals: Vec<f32> = (0..NORMAL_TABLE / 2)
             .flat_map(|_| {
                 let u1 = 1.0 - rng.f64();
                 let u2 = rng.f64();
@@ -309,9 +316,18 @@ impl HighSpeedCamera {
                 [(r * a.cos()) as f32, (r * a.sin()) as f32]
             })
             .collect();
-        let sigma = std::array::from_fn(|i| {
+        let sigma: [f32; 256] = std::array::from_fn(|i| {
             (config.read_noise.powi(2) + config.shot_gain * i as f64).sqrt() as f32
         });
+        let background = config.background as f32;
+        let dark = normals
+            .iter()
+            .map(|&z: &f32| {
+                let level = 0.0f32 + background;
+                let sigma = sigma[level.clamp(0.0, 255.0) as usize];
+                (level + sigma * z).round().clamp(0.0, 255.0) as u8
+            })
+            .collect();
         HighSpeedCamera {
             config,
             operator,
@@ -319,9 +335,12 @@ impl HighSpeedCamera {
             seed,
             normals,
             sigma,
+            dark,
             accum: vec![0.0; PIXELS],
             layer: vec![0.0; PIXELS],
             base: vec![0.0; PIXELS],
+            dirty: [0, 0, W, H],
+            scenes: Vec::new(),
         }
     }
 
@@ -345,8 +364,18 @@ impl HighSpeedCamera {
 
     /// The ground truth of frame `index` (at mid-exposure), without rendering.
     pub fn truth(&self, index: u64) -> FrameTruth {
-        let t = self.frame_start_s(index) + self.config.exposure_ms / 2000.0;
-        let truth = self.operator.sample(t);
+        let h = self.operator.sample(self.mid_exposure_s(index));
+        let scene = self.scene_of(&h);
+        self.truth_of(index, &h, &scene)
+    }
+
+    /// Mid-exposure of frame `index`, seconds.
+    fn mid_exposure_s(&self, index: u64) -> f64 {
+        self.frame_start_s(index) + self.config.exposure_ms / 2000.0
+    }
+
+    /// The truth of frame `index` from its mid-exposure sample and scene.
+    fn truth_of(&self, index: u64, truth: &HandTruth, scene: &Scene) -> FrameTruth {
         let px = |p: &[f64; 3]| {
             let [u, v] = self.pinhole.project(&Vector3::from(*p));
             Px::new(u as f32, v as f32)
@@ -356,7 +385,6 @@ impl HighSpeedCamera {
             points[i] = px(pad);
         }
         points[5] = px(&truth.palm);
-        let scene = self.scene(t);
         let tip_over_hand = std::array::from_fn(|i| {
             let p = [points[i].x, points[i].y];
             polygon_distance(&scene.palm, p) < scene.palm_r
@@ -370,7 +398,10 @@ impl HighSpeedCamera {
     }
 
     fn scene(&self, t: f64) -> Scene {
-        let h = self.operator.sample(t);
+        self.scene_of(&self.operator.sample(t))
+    }
+
+    fn scene_of(&self, h: &HandTruth) -> Scene {
         let f = self.pinhole.focal_px();
         let r_m = self.config.finger_width_px * self.config.mm_per_px / 2000.0;
         let uv = |k: usize| {
@@ -415,11 +446,97 @@ impl HighSpeedCamera {
         Rendered { frame, truth }
     }
 
-    /// Render frame `index` into `frame` (no allocation); returns its truth.
+    /// Render frame `index` into `frame` (no allocation after the first frame); returns its
+    /// truth. The same bytes as [`HighSpeedCamera::render_reference_into`], faster: each shape
+    /// is rasterised on the rows' spans where it can cover a pixel, a pixel well inside the
+    /// palm skips its edge distances (its coverage is 1 whatever they are), the geometry of
+    /// each sub-exposure is computed once, only the last frame's box is cleared, and a pixel
+    /// nothing covers takes its noisy value from a table of the 4096 noise draws.
     pub fn render_into(&mut self, index: u64, frame: &mut Frame) -> FrameTruth {
         frame.index = index;
         frame.t_ns = self.t_end_ns(index);
+        let n = self.config.sub_exposures;
+        let start = self.frame_start_s(index);
+        let step = self.config.exposure_ms / 1000.0 / f64::from(n);
+        let weight = 1.0 / n as f32;
+        let light = (self.config.i0 * self.config.brightness) as f32;
+        let mid_truth = self.operator.sample(self.mid_exposure_s(index));
+        let mid = self.scene_of(&mid_truth);
+        let at = |s: u32| start + (f64::from(s) + 0.5) * step;
+        let mut scenes = std::mem::take(&mut self.scenes);
+        scenes.clear();
+        scenes.extend((0..n).map(|s| self.scene(at(s))));
+        let mut bbox = scene_bbox(&mid);
+        for sc in &scenes {
+            let b = scene_bbox(sc);
+            bbox = [
+                bbox[0].min(b[0]),
+                bbox[1].min(b[1]),
+                bbox[2].max(b[2]),
+                bbox[3].max(b[3]),
+            ];
+        }
+        // Everything outside the last frame's box is still zero.
+        clear(&mut self.accum, self.dirty);
+        clear(&mut self.base, bbox);
+        self.dirty = bbox;
+        draw_polygon_spans(&mut self.base, &mid.palm, mid.palm_r, mid.palm_shade);
+        raster_capsule_spans(&mut self.base, &mid.forearm, |_| mid.palm_shade);
+        let [x0, y0, x1, y1] = bbox;
+        for scene in &scenes {
+            for y in y0..y1 {
+                let r = y * W;
+                self.layer[r + x0..r + x1].copy_from_slice(&self.base[r + x0..r + x1]);
+            }
+            let mut order = scene.capsules;
+            order.sort_unstable_by(|a, b| b.depth.total_cmp(&a.depth));
+            for c in &order {
+                let r = c.r;
+                raster_capsule_spans(&mut self.layer, c, |d| {
+                    let s = (d / r).min(1.0);
+                    light * (0.6 + 0.4 * (1.0 - s * s).sqrt())
+                });
+            }
+            for y in y0..y1 {
+                let row = y * W;
+                let acc = &mut self.accum[row + x0..row + x1];
+                for (a, l) in acc.iter_mut().zip(&self.layer[row + x0..row + x1]) {
+                    *a += weight * l;
+                }
+            }
+        }
+        self.scenes = scenes;
+        let mut rng = Rng::new(mix(self.seed, index ^ 0x6e01_5e00));
+        let background = self.config.background as f32;
+        let mut bits = 0u64;
+        let mut left = 0;
+        for (out, &v) in frame.pixels.iter_mut().zip(&self.accum) {
+            if left == 0 {
+                bits = rng.u64();
+                left = 5;
+            }
+            let k = (bits & (NORMAL_TABLE as u64 - 1)) as usize;
+            bits >>= 12;
+            left -= 1;
+            *out = if v == 0.0 {
+                self.dark[k]
+            } else {
+                let level = v + background;
+                let sigma = self.sigma[level.clamp(0.0, 255.0) as usize];
+                (level + sigma * self.normals[k]).round().clamp(0.0, 255.0) as u8
+            };
+        }
+        self.truth_of(index, &mid_truth, &mid)
+    }
+
+    /// The plain reference renderer (`docs/teleop/highspeed.md` section 2.1): every shape
+    /// tests every pixel of its bounding box, the whole frame is cleared and noised pixel by
+    /// pixel. [`HighSpeedCamera::render_into`] gives the same bytes faster (proptest).
+    pub fn render_reference_into(&mut self, index: u64, frame: &mut Frame) -> FrameTruth {
+        frame.index = index;
+        frame.t_ns = self.t_end_ns(index);
         self.accum.fill(0.0);
+        self.dirty = [0, 0, W, H];
         let n = self.config.sub_exposures;
         let start = self.frame_start_s(index);
         let step = self.config.exposure_ms / 1000.0 / f64::from(n);
@@ -606,6 +723,118 @@ fn raster_capsule(buf: &mut [f32], c: &Capsule, shade: impl Fn(f32) -> f32) {
     }
 }
 
+/// Pixels a row's span is widened by on each side beyond the exact reach of a shape: the
+/// spans are only ever too wide, so the per-pixel coverage test decides as in the reference.
+const SPAN_MARGIN: f32 = 1.0;
+
+/// The x interval where a point on the row through `py` can lie within `reach` of the segment
+/// a-b: the segment's x range over the rows `py +- reach`, widened by `reach`. A superset of
+/// the exact interval (a point within `reach` of the segment has a segment point within
+/// `reach` in both x and y).
+fn segment_row_span(a: [f32; 2], b: [f32; 2], py: f32, reach: f32) -> Option<(f32, f32)> {
+    let (lo, hi) = (py - reach, py + reach);
+    let (ya, yb) = (a[1].min(b[1]), a[1].max(b[1]));
+    if yb < lo || ya > hi {
+        return None;
+    }
+    let dy = b[1] - a[1];
+    let (x0, x1) = if dy.abs() < 1e-3 {
+        (a[0].min(b[0]), a[0].max(b[0]))
+    } else {
+        let x_at = |y: f32| a[0] + (y.clamp(ya, yb) - a[1]) / dy * (b[0] - a[0]);
+        let (p, q) = (x_at(lo), x_at(hi));
+        (p.min(q), p.max(q))
+    };
+    Some((x0 - reach, x1 + reach))
+}
+
+/// The pixel columns [c0, c1) whose centres may lie in [x_lo, x_hi], widened by the margin and
+/// clipped to the box [bx0, bx1).
+fn span_columns(x_lo: f32, x_hi: f32, bx0: usize, bx1: usize) -> (usize, usize) {
+    let c0 = (x_lo - 0.5 - SPAN_MARGIN).floor().max(0.0) as usize;
+    let c1 = ((x_hi - 0.5 + SPAN_MARGIN).ceil() + 1.0).max(0.0) as usize;
+    (c0.max(bx0), c1.min(bx1))
+}
+
+/// [`raster_capsule`] on the rows' spans only: the same coverage and shade per pixel.
+fn raster_capsule_spans(buf: &mut [f32], c: &Capsule, shade: impl Fn(f32) -> f32) {
+    let lo = [c.a[0].min(c.b[0]) - c.r, c.a[1].min(c.b[1]) - c.r];
+    let hi = [c.a[0].max(c.b[0]) + c.r, c.a[1].max(c.b[1]) + c.r];
+    let [x0, y0, x1, y1] = clip_box(lo, hi);
+    let reach = c.r + 0.5 + SPAN_MARGIN;
+    for y in y0..y1 {
+        let py = y as f32 + 0.5;
+        let Some((sl, sh)) = segment_row_span(c.a, c.b, py, reach) else {
+            continue;
+        };
+        let (c0, c1) = span_columns(sl, sh, x0, x1);
+        for x in c0..c1 {
+            let d = segment_distance(c.a, c.b, [x as f32 + 0.5, py]);
+            let alpha = (0.5 + c.r - d).clamp(0.0, 1.0);
+            if alpha > 0.0 {
+                paint(&mut buf[y * W + x], shade(d), alpha);
+            }
+        }
+    }
+}
+
+/// [`draw_polygon`] on the rows' spans only: the span of a row joins the spans of the edges
+/// (as capsules of the rounding radius) and the interior's crossings; a pixel inside the
+/// polygon is fully covered when the radius is at least half a pixel (its coverage
+/// `0.5 + r + d` is then at least 1 whatever the edge distance d), so only pixels outside
+/// need the distances.
+fn draw_polygon_spans(buf: &mut [f32], poly: &[[f32; 2]; 6], r: f32, shade: f32) {
+    let mut lo = [f32::INFINITY; 2];
+    let mut hi = [f32::NEG_INFINITY; 2];
+    for p in poly {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k] - r);
+            hi[k] = hi[k].max(p[k] + r);
+        }
+    }
+    let [x0, y0, x1, y1] = clip_box(lo, hi);
+    let reach = r + 0.5 + SPAN_MARGIN;
+    let n = poly.len();
+    for y in y0..y1 {
+        let py = y as f32 + 0.5;
+        // The reference's crossings of this row, computed by its formula.
+        let mut cross = [0.0f32; 6];
+        let mut nc = 0;
+        let (mut sl, mut sh) = (f32::INFINITY, f32::NEG_INFINITY);
+        for i in 0..n {
+            let a = poly[i];
+            let b = poly[(i + 1) % n];
+            if (a[1] > py) != (b[1] > py) {
+                let x = a[0] + (py - a[1]) / (b[1] - a[1]) * (b[0] - a[0]);
+                cross[nc] = x;
+                nc += 1;
+                sl = sl.min(x);
+                sh = sh.max(x);
+            }
+            if let Some((l, h)) = segment_row_span(a, b, py, reach) {
+                sl = sl.min(l);
+                sh = sh.max(h);
+            }
+        }
+        if sl > sh {
+            continue;
+        }
+        let (c0, c1) = span_columns(sl, sh, x0, x1);
+        for x in c0..c1 {
+            let p = [x as f32 + 0.5, py];
+            let inside = cross[..nc].iter().filter(|&&cx| p[0] < cx).count() % 2 == 1;
+            let alpha = if inside && r >= 0.5 {
+                1.0
+            } else {
+                (0.5 + r - polygon_distance(poly, p)).clamp(0.0, 1.0)
+            };
+            if alpha > 0.0 {
+                paint(&mut buf[y * W + x], shade, alpha);
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -724,6 +953,59 @@ mod tests {
         assert!(Frame::new(0, 0, vec![0; 10]).is_err());
         let pgm = Frame::black(0, 0).to_pgm();
         assert!(pgm.starts_with(b"P5\n400 300\n255\n") && pgm.len() == 15 + PIXELS);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(16))]
+
+        /// The fast renderer gives the reference's bytes and truth exactly, frame after frame
+        /// (the cleared box of the last frame included), for any sequence, seed, frame,
+        /// sub-exposure count, brightness and finger width.
+        #[test]
+        fn the_fast_renderer_gives_the_reference_bytes(
+            seq in 0usize..3, seed in 0u64..1000, index in 0u64..1000,
+            subs in 1u32..8, dim in proptest::bool::ANY, width in 6.0f64..30.0,
+        ) {
+            let cfg = CameraConfig {
+                sub_exposures: subs,
+                brightness: if dim { 0.5 } else { 1.0 },
+                finger_width_px: width,
+                ..CameraConfig::default()
+            };
+            let mut cam = HighSpeedCamera::new(cfg, Sequence::ALL[seq], seed).unwrap();
+            let mut fast = Frame::black(0, 0);
+            let mut plain = Frame::black(0, 0);
+            for i in [index, index + 1, index / 2] {
+                let tf = cam.render_into(i, &mut fast);
+                let tp = cam.render_reference_into(i, &mut plain);
+                proptest::prop_assert_eq!(&tf, &tp);
+                proptest::prop_assert!(fast == plain, "frame {} differs", i);
+            }
+        }
+    }
+
+    #[test]
+    fn row_spans_cover_every_pixel_a_capsule_touches() {
+        let c = Capsule {
+            a: [10.3, 20.7],
+            b: [60.1, 80.2],
+            r: 7.5,
+            depth: 0.4,
+        };
+        let mut fast = vec![0.0; PIXELS];
+        let mut plain = vec![0.0; PIXELS];
+        raster_capsule_spans(&mut fast, &c, |_| 100.0);
+        raster_capsule(&mut plain, &c, |_| 100.0);
+        assert_eq!(fast, plain);
+        // Horizontal and vertical segments and a point.
+        for (a, b) in [([5.0, 5.0], [90.0, 5.0]), ([50.0, 0.0], [50.0, 99.0]), ([7.0, 7.0], [7.0, 7.0])] {
+            let c = Capsule { a, b, r: 3.2, depth: 0.0 };
+            let mut fast = vec![0.0; PIXELS];
+            let mut plain = vec![0.0; PIXELS];
+            raster_capsule_spans(&mut fast, &c, |_| 50.0);
+            raster_capsule(&mut plain, &c, |_| 50.0);
+            assert_eq!(fast, plain, "{a:?} {b:?}");
+        }
     }
 
     #[test]
