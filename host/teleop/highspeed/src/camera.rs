@@ -348,6 +348,13 @@ impl HighSpeedCamera {
         &self.config
     }
 
+    /// Changes the LED level from the next frame on (the brightness-step fault).
+    pub fn set_brightness(&mut self, brightness: f64) -> Result<(), CameraError> {
+        check("brightness", brightness, 0.0, 4.0)?;
+        self.config.brightness = brightness;
+        Ok(())
+    }
+
     pub fn operator(&self) -> &Operator {
         &self.operator
     }

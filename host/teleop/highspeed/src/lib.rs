@@ -15,6 +15,7 @@ pub mod delay;
 pub mod features;
 pub mod link;
 pub mod oracle;
+pub mod pipeline;
 pub mod plant;
 pub mod points;
 pub mod sequence;

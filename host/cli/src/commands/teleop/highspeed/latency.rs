@@ -91,6 +91,33 @@ fn summary(r: &TimelineReport) -> Summary {
 }
 
 fn plot(r: &TimelineReport, path: &Path) -> Result<()> {
+    plot_fig15(
+        &Fig15 {
+            debounce_frames: r.spec.debounce_frames,
+            human: &r.human,
+            robot: &r.robot,
+            raw: &r.raw,
+            decided: &r.decided,
+            controller: &r.controller,
+        },
+        path,
+    )
+}
+
+/// The series of a Fig. 15 timeline, one value per 1 ms frame.
+pub struct Fig15<'a> {
+    pub debounce_frames: u16,
+    /// The human's closure and the robot's slowest joint, 0-1.
+    pub human: &'a [f64],
+    pub robot: &'a [f64],
+    /// Tree, debounced and controller labels (255 = none).
+    pub raw: &'a [u8],
+    pub decided: &'a [u8],
+    pub controller: &'a [u8],
+}
+
+/// Fig. 15: the human's and the robot's closure and the labels over time (SVG or PNG).
+pub fn plot_fig15(r: &Fig15, path: &Path) -> Result<()> {
     let series = |name: &str, v: &[f64]| Series {
         name: name.into(),
         points: v.iter().enumerate().map(|(k, y)| (k as f64, *y)).collect(),
@@ -104,22 +131,22 @@ fn plot(r: &TimelineReport, path: &Path) -> Result<()> {
         Panel {
             title: "closure: human (minimum jerk) and the robot's slowest joint".into(),
             y_desc: "fraction".into(),
-            series: vec![series("human", &r.human), series("robot", &r.robot)],
+            series: vec![series("human", r.human), series("robot", r.robot)],
         },
         Panel {
             title: "grasp label (0 non-grasp, 1 power, 2 precision, -1 none)".into(),
             y_desc: "label".into(),
             series: vec![
-                series("tree", &labels(&r.raw)),
-                series("debounced", &labels(&r.decided)),
-                series("controller", &labels(&r.controller)),
+                series("tree", &labels(r.raw)),
+                series("debounced", &labels(r.decided)),
+                series("controller", &labels(r.controller)),
             ],
         },
     ];
     let fig = TimeSeries::new(
         &format!(
             "Human and robot grasp timeline (Fig. 15), debounce {} frames",
-            r.spec.debounce_frames
+            r.debounce_frames
         ),
         "time from the start of the human motion (ms)",
         panels,

@@ -4,6 +4,7 @@
 //! and the end-to-end timeline.
 
 pub mod latency;
+pub mod run;
 pub mod step;
 pub mod synth;
 pub mod track;
@@ -29,6 +30,10 @@ pub enum HighspeedCommand {
     /// Step responses of the simulated hand's joints through the 1 kHz PD controller (the
     /// paper's Table 3 and Fig. 14).
     Step(step::Args),
+    /// The whole chain end to end in one time loop: camera, CNN thread, tracking, tree,
+    /// debounce, UDP, controller, hand; the grasp decisions and the latency budget
+    /// (`--live`: paced at real 1 kHz).
+    Run(run::Args),
     /// The end-to-end timeline of a grasp: exposure, result, UDP, controller, joints in band
     /// (the paper's 40 ms and Fig. 15), without and with the debounce.
     Latency(latency::Args),
@@ -42,5 +47,6 @@ pub fn run(c: HighspeedCommand) -> Result<()> {
         HighspeedCommand::Tree(a) => tree::run(a),
         HighspeedCommand::Step(a) => step::run(a),
         HighspeedCommand::Latency(a) => latency::run(a),
+        HighspeedCommand::Run(a) => run::run(a),
     }
 }

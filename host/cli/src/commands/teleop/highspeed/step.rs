@@ -53,7 +53,8 @@ struct Report {
     joints: Vec<Row>,
 }
 
-fn plot(responses: &[StepResponse], path: &Path) -> Result<()> {
+/// Fig. 14: step responses with their +-10 % bands (SVG or PNG by extension).
+pub fn plot(responses: &[StepResponse], path: &Path) -> Result<()> {
     let t = |k: usize| k as f64 * PERIOD_S * 1e3;
     let line = |name: &str, v: f64, n: usize| Series {
         name: name.into(),
