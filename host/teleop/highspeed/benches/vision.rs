@@ -10,10 +10,10 @@ use inhand_teleop_highspeed::cnn::{Cnn, Head, Scratch};
 use inhand_teleop_highspeed::debounce::DebounceConfig;
 use inhand_teleop_highspeed::oracle::{CnnOracle, OracleConfig};
 use inhand_teleop_highspeed::pipeline::ImagePc;
-use inhand_teleop_highspeed::track::Mode;
-use inhand_teleop_highspeed::tree::Cart;
 use inhand_teleop_highspeed::sequence::Sequence;
+use inhand_teleop_highspeed::track::Mode;
 use inhand_teleop_highspeed::track::{CnnResult, CrefAt, TrackConfig, Tracker};
+use inhand_teleop_highspeed::tree::Cart;
 use std::hint::black_box;
 
 fn render(c: &mut Criterion) {
@@ -75,7 +75,11 @@ fn frame_to_datagram(c: &mut Criterion) {
             mode,
             ..TrackConfig::default()
         };
-        let mut pc = ImagePc::new(cfg.validate().unwrap(), tree.clone(), DebounceConfig::default());
+        let mut pc = ImagePc::new(
+            cfg.validate().unwrap(),
+            tree.clone(),
+            DebounceConfig::default(),
+        );
         pc.push_cnn(CnnResult {
             frame_index: 0,
             points: oracle.infer(&rendered[0].truth),

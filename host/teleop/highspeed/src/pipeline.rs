@@ -39,7 +39,6 @@ use crate::controller::{
     settling_samples,
 };
 use crate::debounce::{Debounce, DebounceConfig, DebounceError};
-use crate::track::TrackSettings;
 use crate::delay::DelayModel;
 use crate::features::PolarFeatures;
 use crate::link::{
@@ -48,6 +47,7 @@ use crate::link::{
 use crate::plant::{HandPlant, JOINTS, Joint, PlantConfig, PlantError};
 use crate::points::{GraspLabel, HandPoints, Px};
 use crate::sequence::Sequence;
+use crate::track::TrackSettings;
 use crate::track::{CnnResult, Mode, TrackConfig, TrackError, TrackStats, Tracker};
 use crate::tree::Cart;
 
@@ -179,11 +179,7 @@ pub struct ImagePc {
 }
 
 impl ImagePc {
-    pub fn new(
-        track: TrackSettings,
-        tree: Cart,
-        debounce: DebounceConfig,
-    ) -> ImagePc {
+    pub fn new(track: TrackSettings, tree: Cart, debounce: DebounceConfig) -> ImagePc {
         ImagePc {
             tracker: Tracker::new(track),
             features: PolarFeatures::new(),
@@ -203,7 +199,11 @@ impl ImagePc {
     }
 
     /// One frame: the output and the datagram, stamped as sent at `t_send_ns`.
-    pub fn process(&mut self, frame: &Frame, t_send_ns: u64) -> (ImagePcOut, [u8; link::DATAGRAM_LEN]) {
+    pub fn process(
+        &mut self,
+        frame: &Frame,
+        t_send_ns: u64,
+    ) -> (ImagePcOut, [u8; link::DATAGRAM_LEN]) {
         let out = self.tracker.push_frame(frame);
         let calibrated_now = out.cnn_updated
             && self.features.calibration().is_none()
@@ -392,11 +392,7 @@ impl Pipeline {
                 results: 0,
                 compute_ms: 0.0,
             },
-            image: ImagePc::new(
-                settings,
-                tree,
-                DebounceConfig::new(config.debounce_frames)?,
-            ),
+            image: ImagePc::new(settings, tree, DebounceConfig::new(config.debounce_frames)?),
             outbox: VecDeque::new(),
             path: NetworkPath::loopback(config.network)?,
             controller: Controller::new(ControllerConfig::new(spec)?, Time::ZERO),
@@ -521,7 +517,8 @@ impl Pipeline {
         let arrived = self.path.pump(now, wait)?;
         for b in &arrived {
             if let Ok(d) = link::decode(b) {
-                self.link_ns.push(now.as_nanos().saturating_sub(d.t_send_ns));
+                self.link_ns
+                    .push(now.as_nanos().saturating_sub(d.t_send_ns));
             }
         }
         let encoders = self.plant.read();
@@ -536,7 +533,8 @@ impl Pipeline {
         self.frame += 1;
         self.stats.frames += 1;
         if self.config.faults.dim_from == Some(k) {
-            self.camera.set_brightness(self.config.camera.brightness * 0.5)?;
+            self.camera
+                .set_brightness(self.config.camera.brightness * 0.5)?;
         }
         if k > 0 {
             let mut next = self.prev.take().unwrap_or_else(|| Rendered {

@@ -44,7 +44,11 @@ fn exp_1b_decisions_fall_in_the_papers_bands() {
         assert_eq!(r.records.iter().filter(|x| x.received).count(), 1000);
         // High-accuracy mode: the CNN on every 10th frame, which waits for it.
         assert_eq!(r.cnn_updates, 100);
-        assert!(r.result.p99_ms > 1.0 && r.result.max_ms <= 31.0, "{:?}", r.result);
+        assert!(
+            r.result.p99_ms > 1.0 && r.result.max_ms <= 31.0,
+            "{:?}",
+            r.result
+        );
         assert_eq!(r.budget.debounce_ms, Some(10.0));
         assert_eq!(r.stats.calibrated_at, Some(0));
     }
@@ -103,16 +107,25 @@ fn network_faults_and_dropped_frames() {
     // The gaps before received frames (the last dropped frame has none after it).
     assert_eq!(r.tracker.dropped_frames, 39);
     assert!(within(r.decisions.judged, 82, 20), "{:?}", r.decisions);
-    assert!(within(r.decisions.judged_release, 440, 20), "{:?}", r.decisions);
+    assert!(
+        within(r.decisions.judged_release, 440, 20),
+        "{:?}",
+        r.decisions
+    );
     assert!(one_grasp_and_release(&r), "{:?}", r.decisions);
     let (f, l) = (r.network.faults, r.receiver);
-    assert!(f.lost > 10 && f.duplicated > 10 && f.corrupted > 10 && f.reordered > 10, "{f:?}");
-    assert!(l.duplicate > 0 && l.stale > 0 && l.bad_crc + l.malformed + l.bad_magic > 10, "{l:?}");
     assert!(
-        r.records
-            .iter()
-            .all(|x| matches!(x.control.label, None | Some(GraspLabel::NonGrasp | GraspLabel::Power))),
+        f.lost > 10 && f.duplicated > 10 && f.corrupted > 10 && f.reordered > 10,
+        "{f:?}"
     );
+    assert!(
+        l.duplicate > 0 && l.stale > 0 && l.bad_crc + l.malformed + l.bad_magic > 10,
+        "{l:?}"
+    );
+    assert!(r.records.iter().all(|x| matches!(
+        x.control.label,
+        None | Some(GraspLabel::NonGrasp | GraspLabel::Power)
+    )),);
 }
 
 /// NaN CNN results are discarded (the previous P kept) and the LED halved from frame 150
@@ -133,10 +146,18 @@ fn nan_cnn_results_and_a_brightness_step() {
     assert_eq!(r.cnn_updates, 75);
     assert!(r.records.iter().all(|x| x.points.is_finite()));
     assert!(within(r.decisions.judged, 72, 20), "{:?}", r.decisions);
-    assert!(within(r.decisions.judged_release, 440, 20), "{:?}", r.decisions);
+    assert!(
+        within(r.decisions.judged_release, 440, 20),
+        "{:?}",
+        r.decisions
+    );
     assert!(one_grasp_and_release(&r), "{:?}", r.decisions);
     // No fingertip lost after the step.
-    assert!(r.records[150..].iter().all(|x| !x.flags.contains(Flags::FINGER_LOST)));
+    assert!(
+        r.records[150..]
+            .iter()
+            .all(|x| !x.flags.contains(Flags::FINGER_LOST))
+    );
 }
 
 /// A CNN stuck from frame 100: low-latency mode keeps fusing from the last result and flags
@@ -163,7 +184,10 @@ fn a_stuck_cnn_turns_stale_or_times_out_once() {
         // Stale once the result in use is more than 30 frames older than the frame (its age
         // counts from the frame the CNN ran on, a few frames before it came).
         let first = r.records.iter().position(stale).unwrap();
-        assert!(first > last && first <= last + 31, "{mode:?} {first} {last}");
+        assert!(
+            first > last && first <= last + 31,
+            "{mode:?} {first} {last}"
+        );
         assert!(r.records[first..].iter().all(stale), "{mode:?}");
         assert!(r.records.iter().all(|x| x.points.is_finite()));
         if matches!(mode, Mode::HighAccuracy { .. }) {

@@ -299,8 +299,12 @@ fn label_byte(l: Option<GraspLabel>) -> u8 {
 }
 
 fn beside(path: &Path, tag: &str) -> PathBuf {
-    let stem = path.file_stem().map_or("run".into(), |s| s.to_string_lossy());
-    let ext = path.extension().map_or("svg".into(), |s| s.to_string_lossy());
+    let stem = path
+        .file_stem()
+        .map_or("run".into(), |s| s.to_string_lossy());
+    let ext = path
+        .extension()
+        .map_or("svg".into(), |s| s.to_string_lossy());
     path.with_file_name(format!("{stem}_{tag}.{ext}"))
 }
 
@@ -314,7 +318,10 @@ fn plot(r: &RunReport, path: &Path) -> Result<()> {
                 name: s.name().to_string(),
                 points: recs
                     .iter()
-                    .filter(|x| x.flags.contains(inhand_teleop_highspeed::link::Flags::CALIBRATED))
+                    .filter(|x| {
+                        x.flags
+                            .contains(inhand_teleop_highspeed::link::Flags::CALIBRATED)
+                    })
                     .map(|x| {
                         let p = x.points.get(*s);
                         (x.frame as f64, f64::from(if axis == 0 { p.x } else { p.y }))
@@ -410,7 +417,11 @@ fn plot(r: &RunReport, path: &Path) -> Result<()> {
         .collect();
     let top = tip_shift.iter().copied().fold(0.0, f64::max).max(1e-9);
     let human: Vec<f64> = tip_shift.iter().map(|v| v / top).collect();
-    let slow = r.budget.slowest_joint.unwrap_or(Joint::LeftThumbTip).index();
+    let slow = r
+        .budget
+        .slowest_joint
+        .unwrap_or(Joint::LeftThumbTip)
+        .index();
     let robot: Vec<f64> = r
         .records
         .iter()
