@@ -474,12 +474,13 @@ pub fn infer(weights: &FloatWeights, image: &Tensor3<u8>) -> Result<FloatOutputs
             ),
         });
     }
-    let mut x: Tensor3<f32> = image.map(|p| p as f32 / 256.0);
-    let mut layers = Vec::with_capacity(9);
+    let image: Tensor3<f32> = image.map(|p| p as f32 / 256.0);
+    let mut layers: Vec<Tensor3<f32>> = Vec::with_capacity(9);
     for layer in net.layers() {
-        x = match layer.kind {
+        let x = layers.last().unwrap_or(&image);
+        let y = match layer.kind {
             LayerKind::Conv { index, relu } => {
-                let mut y = conv3x3_f32(&x, &weights.convs[index], layer.output.c);
+                let mut y = conv3x3_f32(x, &weights.convs[index], layer.output.c);
                 // Checked before the ReLU, whose `max(0.0)` would turn a NaN (inf - inf) into
                 // 0; pooling and upsampling only copy values, so they add none.
                 if let Some(i) = y.data().iter().position(|v| !v.is_finite()) {
@@ -497,10 +498,10 @@ pub fn infer(weights: &FloatWeights, image: &Tensor3<u8>) -> Result<FloatOutputs
                 }
                 y
             }
-            LayerKind::MaxPool => max_pool(&x),
-            LayerKind::Upsample => upsample(&x),
+            LayerKind::MaxPool => max_pool(x),
+            LayerKind::Upsample => upsample(x),
         };
-        layers.push(x.clone());
+        layers.push(y);
     }
     Ok(FloatOutputs { layers })
 }

@@ -112,9 +112,7 @@ pub fn conv_pre_activation(input: &Tensor3<u8>, records: &[WeightRecord]) -> Res
     check_lanes(input)?;
     let s = input.shape();
     let mut out = Tensor3::zeros(Shape::new(records.len(), s.h, s.w));
-    conv_into(Kernel::detect(), input, records, |o, flat, pw| {
-        compact(flat, pw, out.plane_mut(o), |v| v)
-    });
+    conv_into(Kernel::detect(), &mut Scratch::default(), input, records, &mut out);
     Ok(out)
 }
 
@@ -163,42 +161,154 @@ fn check_lanes(input: &Tensor3<u8>) -> Result<()> {
     Ok(())
 }
 
-/// Copy the map out of a flat plane with rows of `pw` positions, `pw - 2` of them pixels (the
-/// last two of each row are the strip's positions over the padding), converting each value.
-fn compact<T>(flat: &[i32], pw: usize, dst: &mut [T], f: impl Fn(i32) -> T) {
-    for (row, src) in dst.chunks_exact_mut(pw - 2).zip(flat.chunks(pw)) {
+/// The kernels' flat output planes of one convolution, `n` positions each: the shifted sums
+/// `acc >> out_shift` themselves (pre-activations), or clamped into the layer's output range
+/// (u8 after the ReLU layers, i8 for the logit) and stored as bytes.
+enum Flat<'a> {
+    I32(&'a mut [i32]),
+    U8(&'a mut [u8]),
+    I8(&'a mut [u8]),
+}
+
+impl Flat<'_> {
+    /// Planes `o0..` of the same kind.
+    fn from_plane(&mut self, o0: usize, n: usize) -> Flat<'_> {
+        match self {
+            Flat::I32(v) => Flat::I32(&mut v[o0 * n..]),
+            Flat::U8(v) => Flat::U8(&mut v[o0 * n..]),
+            Flat::I8(v) => Flat::I8(&mut v[o0 * n..]),
+        }
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            Flat::I32(v) => v.len(),
+            Flat::U8(v) | Flat::I8(v) => v.len(),
+        }
+    }
+
+    /// The values of one strip of plane `o` starting at position `i`, clamped as this kind
+    /// says (the portable kernel's store).
+    fn store(&mut self, o: usize, n: usize, i: usize, v: &[i32; STRIP]) {
+        match self {
+            Flat::I32(d) => d[o * n + i..][..STRIP].copy_from_slice(v),
+            Flat::U8(d) => {
+                for (d, &v) in d[o * n + i..][..STRIP].iter_mut().zip(v) {
+                    *d = v.clamp(0, 255) as u8;
+                }
+            }
+            Flat::I8(d) => {
+                for (d, &v) in d[o * n + i..][..STRIP].iter_mut().zip(v) {
+                    *d = v.clamp(-128, 127) as i8 as u8;
+                }
+            }
+        }
+    }
+}
+
+/// A map element a convolution writes: the pre-activation (i32), a ReLU layer's u8 or the
+/// logit's i8.
+trait OutValue: Copy + Default {
+    /// The flat planes of this kind in `scratch`, `len` values, all zero.
+    fn flat(scratch: &mut Scratch, len: usize) -> Flat<'_>;
+    /// Copy plane `o` out of `flat` (rows of `pw` positions, the first `dst.len() / h` of
+    /// them pixels) into `dst`.
+    fn compact(flat: &Flat, o: usize, n: usize, pw: usize, dst: &mut [Self]);
+}
+
+fn compact_rows<S: Copy, T>(src: &[S], pw: usize, dst: &mut [T], f: impl Fn(S) -> T) {
+    let w = pw - 2;
+    for (row, src) in dst.chunks_exact_mut(w).zip(src.chunks(pw)) {
         for (d, &v) in row.iter_mut().zip(src) {
             *d = f(v);
         }
     }
 }
 
+impl OutValue for i32 {
+    fn flat(scratch: &mut Scratch, len: usize) -> Flat<'_> {
+        scratch.words.clear();
+        scratch.words.resize(len, 0);
+        Flat::I32(&mut scratch.words)
+    }
+
+    fn compact(flat: &Flat, o: usize, n: usize, pw: usize, dst: &mut [Self]) {
+        if let Flat::I32(v) = flat {
+            compact_rows(&v[o * n..(o + 1) * n], pw, dst, |v| v);
+        }
+    }
+}
+
+impl OutValue for u8 {
+    fn flat(scratch: &mut Scratch, len: usize) -> Flat<'_> {
+        scratch.bytes.clear();
+        scratch.bytes.resize(len, 0);
+        Flat::U8(&mut scratch.bytes)
+    }
+
+    fn compact(flat: &Flat, o: usize, n: usize, pw: usize, dst: &mut [Self]) {
+        if let Flat::U8(v) = flat {
+            compact_rows(&v[o * n..(o + 1) * n], pw, dst, |v| v);
+        }
+    }
+}
+
+impl OutValue for i8 {
+    fn flat(scratch: &mut Scratch, len: usize) -> Flat<'_> {
+        scratch.bytes.clear();
+        scratch.bytes.resize(len, 0);
+        Flat::I8(&mut scratch.bytes)
+    }
+
+    fn compact(flat: &Flat, o: usize, n: usize, pw: usize, dst: &mut [Self]) {
+        if let Flat::I8(v) = flat {
+            compact_rows(&v[o * n..(o + 1) * n], pw, dst, |v| v as i8);
+        }
+    }
+}
+
+/// The buffers a convolution works in, kept across the layers of one inference so that each
+/// layer reuses the memory of the one before instead of asking the allocator (and the kernel,
+/// for fresh pages) again.
+#[derive(Default)]
+struct Scratch {
+    /// The paired input (see [`PairedInput`]).
+    pairs: Vec<u32>,
+    /// Flat pre-activation planes.
+    words: Vec<i32>,
+    /// Flat clamped planes.
+    bytes: Vec<u8>,
+}
+
 /// Run one convolution with `kernel` (the unit tests run every available one) on an input of
-/// at most [`LANES`] features and hand each output feature's flat plane of shifted sums to
-/// `emit(feature, plane, row_length)`.
-fn conv_into(
+/// at most [`LANES`] features into `out` (`records.len()` planes of the input's size): the
+/// shifted sums, clamped into `T`'s range (none for i32).
+fn conv_into<T: OutValue>(
     kernel: Kernel,
+    scratch: &mut Scratch,
     input: &Tensor3<u8>,
     records: &[WeightRecord],
-    mut emit: impl FnMut(usize, &[i32], usize),
+    out: &mut Tensor3<T>,
 ) {
     let s = input.shape();
     if records.is_empty() || s.h == 0 || s.w == 0 {
         return;
     }
-    let x = PairedInput::new(input);
+    let mut pairs = std::mem::take(&mut scratch.pairs);
+    let x = PairedInput::new(input, &mut pairs);
     let w = PackedWeights::new(records, s.c, x.np);
-    let mut flat = vec![0i32; records.len() * x.n];
+    let mut flat = T::flat(scratch, records.len() * x.n);
     let mut o0 = 0;
     while o0 < records.len() {
         let o = BLOCK.min(records.len() - o0);
-        let out = &mut flat[o0 * x.n..(o0 + o) * x.n];
-        kernel.run(&x, &w, o0, o, out);
+        kernel.run(&x, &w, o0, o, &mut flat.from_plane(o0, x.n));
         o0 += o;
     }
     for o in 0..records.len() {
-        emit(o, &flat[o * x.n..(o + 1) * x.n], x.pw);
+        T::compact(&flat, o, x.n, x.pw, out.plane_mut(o));
     }
+    drop(flat);
+    scratch.pairs = pairs;
 }
 
 /// The records of one convolution as the kernels take them.
@@ -251,15 +361,17 @@ impl PackedWeights {
     }
 }
 
-/// The input of one convolution as i16 feature pairs interleaved per position, each pair's
-/// zero-padded `(h + 2) x pw` plane flattened: `data[(p * plane + (y + 1) * pw + x + 1) * 2 + j]`
-/// is feature `2p + j` at pixel `(y, x)`, with `pw = w + 2`. Output position `i = y * pw + x`
-/// then reads tap `(ky, kx)` at `i + ky * pw + kx` of every plane, so the whole map is one run of
-/// `n` positions (`h * pw` rounded up to whole strips); the positions over the padding columns
-/// compute values nobody reads. Each plane has room for the last strip's farthest tap, and the
-/// zeros around the image are the zero padding of design.md section 3.
-struct PairedInput {
-    data: Vec<i16>,
+/// The input of one convolution as i16 feature pairs interleaved per position, each pair one
+/// 32-bit word (feature `2p` in the low half, `2p + 1` in the high half, 0 past the map's last
+/// feature) and each pair's zero-padded `(h + 2) x pw` plane flattened:
+/// `data[p * plane + (y + 1) * pw + x + 1]` is pair `p` at pixel `(y, x)`, with `pw = w + 2`.
+/// Output position `i = y * pw + x` then reads tap `(ky, kx)` at `i + ky * pw + kx` of every
+/// plane, so the whole map is one run of `n` positions (`h * pw` rounded up to whole strips);
+/// the positions over the padding columns compute values nobody reads. Each plane has room for
+/// the last strip's farthest tap, and the zeros around the image are the zero padding of
+/// design.md section 3.
+struct PairedInput<'a> {
+    data: &'a [u32],
     /// Feature pairs (`ceil(C / 2)`).
     np: usize,
     /// Padded row length in positions.
@@ -270,27 +382,32 @@ struct PairedInput {
     n: usize,
 }
 
-impl PairedInput {
-    fn new(input: &Tensor3<u8>) -> Self {
+impl<'a> PairedInput<'a> {
+    /// Widen `input` into `buf` (whose old contents are dropped) and describe it.
+    fn new(input: &Tensor3<u8>, buf: &'a mut Vec<u32>) -> Self {
         let s = input.shape();
         let (h, w) = (s.h, s.w);
         let np = s.c.div_ceil(2);
         let pw = w + 2;
         let n = (h * pw).div_ceil(STRIP) * STRIP;
         let plane = n + 2 * pw + 2;
-        let mut data = vec![0i16; np * plane * 2];
-        for c in 0..s.c {
-            let src = input.plane(c);
+        buf.clear();
+        buf.resize(np * plane, 0);
+        let zeros = vec![0u8; w];
+        for p in 0..np {
+            let lo = input.plane(2 * p);
+            let hi = (2 * p + 1 < s.c).then(|| input.plane(2 * p + 1));
             for y in 0..h {
-                let dst = (c / 2) * plane * 2 + ((y + 1) * pw + 1) * 2 + c % 2;
-                let row = &mut data[dst..dst + 2 * w];
-                for (d, &v) in row.iter_mut().step_by(2).zip(&src[y * w..(y + 1) * w]) {
-                    *d = v as i16;
+                let dst = &mut buf[p * plane + (y + 1) * pw + 1..][..w];
+                let a = &lo[y * w..][..w];
+                let b = hi.map_or(&zeros[..], |hi| &hi[y * w..][..w]);
+                for ((d, &a), &b) in dst.iter_mut().zip(a).zip(b) {
+                    *d = a as u32 | (b as u32) << 16;
                 }
             }
         }
         Self {
-            data,
+            data: buf,
             np,
             pw,
             plane,
@@ -323,7 +440,7 @@ impl Kernel {
     }
 
     /// Output features `o0..o0 + o` (`o <= BLOCK`) into `out`, their flat planes of `x.n`.
-    fn run(self, x: &PairedInput, w: &PackedWeights, o0: usize, o: usize, out: &mut [i32]) {
+    fn run(self, x: &PairedInput, w: &PackedWeights, o0: usize, o: usize, out: &mut Flat) {
         macro_rules! dispatch {
             ($f:ident) => {
                 match o {
@@ -349,28 +466,25 @@ impl Kernel {
 }
 
 /// `O` output features over every strip, in plain Rust.
-fn block_portable<const O: usize>(x: &PairedInput, w: &PackedWeights, o0: usize, out: &mut [i32]) {
+fn block_portable<const O: usize>(x: &PairedInput, w: &PackedWeights, o0: usize, out: &mut Flat) {
     let taps = x.tap_offsets();
     for i0 in (0..x.n).step_by(STRIP) {
         let mut acc: [[i32; STRIP]; O] = std::array::from_fn(|o| [w.init[o0 + o]; STRIP]);
         for p in 0..x.np {
             for (t, &off) in taps.iter().enumerate() {
-                let at = (p * x.plane + i0 + off) * 2;
-                let src = &x.data[at..at + 2 * STRIP];
+                let src = &x.data[p * x.plane + i0 + off..][..STRIP];
                 let k = &w.pairs[(p * TAPS + t) * w.cout + o0..][..O];
                 for (acc, &k) in acc.iter_mut().zip(k) {
                     let (k0, k1) = (k as u16 as i16 as i32, (k >> 16) as u16 as i16 as i32);
-                    for (a, v) in acc.iter_mut().zip(src.chunks_exact(2)) {
-                        *a += v[0] as i32 * k0 + v[1] as i32 * k1;
+                    for (a, &v) in acc.iter_mut().zip(src) {
+                        *a += (v & 0xffff) as i32 * k0 + (v >> 16) as i32 * k1;
                     }
                 }
             }
         }
         for (o, acc) in acc.iter().enumerate() {
-            let dst = &mut out[o * x.n + i0..][..STRIP];
-            for (d, &a) in dst.iter_mut().zip(acc) {
-                *d = a >> w.shift[o0 + o];
-            }
+            let v = acc.map(|a| a >> w.shift[o0 + o]);
+            out.store(o, x.n, i0, &v);
         }
     }
 }
@@ -378,11 +492,14 @@ fn block_portable<const O: usize>(x: &PairedInput, w: &PackedWeights, o0: usize,
 /// pmaddwd multiplies i16 pairs and adds both products into one i32 lane. Each product fits an
 /// i16 (|w| <= 128, x <= 255), so the lane is exact, and the record's accumulator bound
 /// (< 2^31) keeps every i32 sum exact: the results are those of design.md section 3 bit for bit.
+/// The clamped stores pack with signed saturation to i16 and then to u8 (unsigned) or i8
+/// (signed): two monotone clamps whose composition is `clamp(v, 0, 255)` or
+/// `clamp(v, -128, 127)` exactly.
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use std::arch::x86_64::*;
 
-    use super::{PackedWeights, PairedInput, STRIP, TAPS};
+    use super::{Flat, PackedWeights, PairedInput, STRIP, TAPS};
 
     /// `O` output features over every strip of 16 positions: `2 * O` accumulators, two window
     /// loads and `O` weight broadcasts per (pair, tap).
@@ -391,15 +508,15 @@ mod x86 {
         x: &PairedInput,
         w: &PackedWeights,
         o0: usize,
-        out: &mut [i32],
+        out: &mut Flat,
     ) {
         let taps = x.tap_offsets();
         // What the raw loads and stores rely on, checked once: the farthest window (last pair,
-        // last strip, tap (2, 2), 2 * STRIP values) is inside `data`, the weights hold every
+        // last strip, tap (2, 2), STRIP words) is inside `data`, the weights hold every
         // (pair, tap) of the block's features, and `out` holds the block's planes.
         assert!(x.n.is_multiple_of(STRIP) && out.len() >= O * x.n);
         if x.np > 0 {
-            let end = ((x.np - 1) * x.plane + x.n - STRIP + taps[TAPS - 1]) * 2 + 2 * STRIP;
+            let end = (x.np - 1) * x.plane + x.n - STRIP + taps[TAPS - 1] + STRIP;
             assert!(end <= x.data.len());
             assert!(w.pairs.len() >= (x.np * TAPS - 1) * w.cout + o0 + O);
         }
@@ -413,14 +530,14 @@ mod x86 {
             let mut a1 = init;
             for p in 0..x.np {
                 // SAFETY: inside `data` (checked above).
-                let base = unsafe { data.add((p * x.plane + i0) * 2) };
+                let base = unsafe { data.add(p * x.plane + i0) };
                 for (t, &off) in taps.iter().enumerate() {
-                    // SAFETY: the window of 2 * STRIP i16 at `base + 2 * off` is inside `data`
-                    // (checked above); each load reads 16 of them.
+                    // SAFETY: the window of STRIP words at `base + off` is inside `data`
+                    // (checked above); each load reads 8 of them.
                     let (v0, v1) = unsafe {
                         (
-                            _mm256_loadu_si256(base.add(2 * off).cast()),
-                            _mm256_loadu_si256(base.add(2 * off + 16).cast()),
+                            _mm256_loadu_si256(base.add(off).cast()),
+                            _mm256_loadu_si256(base.add(off + 8).cast()),
                         )
                     };
                     // SAFETY: (pair, tap, feature) entries of the block (checked above).
@@ -433,15 +550,40 @@ mod x86 {
                 }
             }
             for o in 0..O {
-                // SAFETY: positions `i0..i0 + STRIP` of plane `o` are inside `out` (checked
-                // above); each store writes 8 i32.
+                let (s0, s1) = (
+                    _mm256_sra_epi32(a0[o], shift[o]),
+                    _mm256_sra_epi32(a1[o], shift[o]),
+                );
+                let at = o * x.n + i0;
+                // SAFETY: positions `at..at + STRIP` are inside `out` (checked above).
                 unsafe {
-                    let dst = out.as_mut_ptr().add(o * x.n + i0);
-                    _mm256_storeu_si256(dst.cast(), _mm256_sra_epi32(a0[o], shift[o]));
-                    _mm256_storeu_si256(dst.add(8).cast(), _mm256_sra_epi32(a1[o], shift[o]));
+                    match out {
+                        Flat::I32(d) => {
+                            let dst = d.as_mut_ptr().add(at);
+                            _mm256_storeu_si256(dst.cast(), s0);
+                            _mm256_storeu_si256(dst.add(8).cast(), s1);
+                        }
+                        Flat::U8(d) => {
+                            let (lo, hi) = words16(s0, s1);
+                            _mm_storeu_si128(d.as_mut_ptr().add(at).cast(), _mm_packus_epi16(lo, hi));
+                        }
+                        Flat::I8(d) => {
+                            let (lo, hi) = words16(s0, s1);
+                            _mm_storeu_si128(d.as_mut_ptr().add(at).cast(), _mm_packs_epi16(lo, hi));
+                        }
+                    }
                 }
             }
         }
+    }
+
+    /// The 16 values of `s0` then `s1` saturated to i16, in order, as two vectors of eight.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn words16(s0: __m256i, s1: __m256i) -> (__m128i, __m128i) {
+        // packs works per 128-bit lane: s0[0..4], s1[0..4], s0[4..8], s1[4..8].
+        let p = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packs_epi32(s0, s1));
+        (_mm256_castsi256_si128(p), _mm256_extracti128_si256::<1>(p))
     }
 }
 
@@ -514,6 +656,7 @@ pub fn infer_from(stream: &RecordStream, first: usize, input: &Tensor3<u8>) -> R
 /// are the first layer's.
 fn run(stream: &RecordStream, layers: &[Layer], input: &Tensor3<u8>) -> Vec<Fmap> {
     let kernel = Kernel::detect();
+    let mut scratch = Scratch::default();
     let mut out: Vec<Fmap> = Vec::with_capacity(layers.len());
     for layer in layers {
         let x = match out.last() {
@@ -528,15 +671,11 @@ fn run(stream: &RecordStream, layers: &[Layer], input: &Tensor3<u8>) -> Vec<Fmap
                 let shape = Shape::new(records.len(), s.h, s.w);
                 if relu {
                     let mut t = Tensor3::zeros(shape);
-                    conv_into(kernel, x, records, |o, flat, pw| {
-                        compact(flat, pw, t.plane_mut(o), |v| v.clamp(0, 255) as u8)
-                    });
+                    conv_into(kernel, &mut scratch, x, records, &mut t);
                     Fmap::U8(t)
                 } else {
                     let mut t = Tensor3::zeros(shape);
-                    conv_into(kernel, x, records, |o, flat, pw| {
-                        compact(flat, pw, t.plane_mut(o), |v| v.clamp(-128, 127) as i8)
-                    });
+                    conv_into(kernel, &mut scratch, x, records, &mut t);
                     Fmap::I8(t)
                 }
             }
@@ -565,14 +704,33 @@ mod tests {
         k
     }
 
-    /// One convolution with `kernel`, as pre-activations.
-    fn conv_with(kernel: Kernel, input: &Tensor3<u8>, records: &[WeightRecord]) -> Tensor3<i32> {
+    /// One convolution with `kernel` into maps of `T`, through one scratch reused from a
+    /// larger convolution (so stale contents would show).
+    fn conv_with<T: OutValue>(
+        kernel: Kernel,
+        input: &Tensor3<u8>,
+        records: &[WeightRecord],
+    ) -> Tensor3<T> {
         let s = input.shape();
+        let mut scratch = Scratch::default();
+        let big = Tensor3::from_vec(Shape::new(12, 9, 41), vec![200u8; 12 * 9 * 41]).unwrap();
+        let mut big_out = Tensor3::<T>::zeros(Shape::new(13, 9, 41));
+        let warm = WeightRecord {
+            bias: 77,
+            ..WeightRecord::default()
+        };
+        conv_into(kernel, &mut scratch, &big, &[warm; 13], &mut big_out);
         let mut out = Tensor3::zeros(Shape::new(records.len(), s.h, s.w));
-        conv_into(kernel, input, records, |o, flat, pw| {
-            compact(flat, pw, out.plane_mut(o), |v| v)
-        });
+        conv_into(kernel, &mut scratch, input, records, &mut out);
         out
+    }
+
+    /// The reference's pre-activations clamped as a layer's output.
+    fn clamped<T>(pre: &Tensor3<i32>, f: impl Fn(i32) -> T) -> Tensor3<T>
+    where
+        T: Copy,
+    {
+        pre.map(f)
     }
 
     /// A map of `shape` whose values are often 0 and 255, and records with often extreme
@@ -628,8 +786,12 @@ mod tests {
         ) {
             let (input, records) = case(seed, Shape::new(c, h, w), cout);
             let want = conv_pre_activation_reference(&input, &records).unwrap();
+            let want_u8 = clamped(&want, |v| v.clamp(0, 255) as u8);
+            let want_i8 = clamped(&want, |v| v.clamp(-128, 127) as i8);
             for k in kernels() {
-                prop_assert_eq!(&conv_with(k, &input, &records), &want, "{:?}", k);
+                prop_assert_eq!(&conv_with::<i32>(k, &input, &records), &want, "{:?}", k);
+                prop_assert_eq!(&conv_with::<u8>(k, &input, &records), &want_u8, "{:?}", k);
+                prop_assert_eq!(&conv_with::<i8>(k, &input, &records), &want_i8, "{:?}", k);
             }
             prop_assert_eq!(&conv_pre_activation(&input, &records).unwrap(), &want);
         }
@@ -645,7 +807,9 @@ mod tests {
             let (input, records) = case(seed as u64, Shape::new(c, h, w), cout);
             let want = conv_pre_activation_reference(&input, &records).unwrap();
             for k in kernels() {
-                assert_eq!(conv_with(k, &input, &records), want, "{k:?} at {c}x{h}x{w}");
+                assert_eq!(conv_with::<i32>(k, &input, &records), want, "{k:?} at {c}x{h}x{w}");
+                let u = clamped(&want, |v| v.clamp(0, 255) as u8);
+                assert_eq!(conv_with::<u8>(k, &input, &records), u, "{k:?} at {c}x{h}x{w}");
             }
         }
     }

@@ -89,8 +89,44 @@ impl<T: Copy> Tensor3<T> {
     }
 }
 
-/// 2x2 max pooling, stride 2, on every plane.
-pub fn max_pool<T: Copy + PartialOrd>(input: &Tensor3<T>) -> Tensor3<T> {
+/// 2x2 max pooling, stride 2, on every plane: the same comparisons as [`max_pool_reference`]
+/// in the same order (the top-left value, then top-right, bottom-left, bottom-right, each kept
+/// only when greater), walked over whole rows so the compiler vectorises them.
+pub fn max_pool<T: Copy + Default + PartialOrd>(input: &Tensor3<T>) -> Tensor3<T> {
+    let s = input.shape();
+    let out_shape = Shape::new(s.c, s.h / 2, s.w / 2);
+    let mut out = Tensor3::zeros(out_shape);
+    let (ow, w) = (out_shape.w, s.w);
+    if ow == 0 {
+        return out;
+    }
+    let mut outs = out.data.chunks_exact_mut(ow);
+    for c in 0..s.c {
+        let plane = input.plane(c);
+        for y in 0..out_shape.h {
+            let top = &plane[2 * y * w..][..2 * ow];
+            let bottom = &plane[(2 * y + 1) * w..][..2 * ow];
+            let dst = outs.next().expect("one output row per pair of input rows");
+            for ((d, t), b) in dst
+                .iter_mut()
+                .zip(top.chunks_exact(2))
+                .zip(bottom.chunks_exact(2))
+            {
+                let mut m = t[0];
+                for v in [t[1], b[0], b[1]] {
+                    if v > m {
+                        m = v;
+                    }
+                }
+                *d = m;
+            }
+        }
+    }
+    out
+}
+
+/// 2x2 max pooling computed value by value: the reference [`max_pool`] is tested against.
+pub fn max_pool_reference<T: Copy + PartialOrd>(input: &Tensor3<T>) -> Tensor3<T> {
     let s = input.shape();
     let out_shape = Shape::new(s.c, s.h / 2, s.w / 2);
     let mut out = Vec::with_capacity(out_shape.len());
@@ -114,8 +150,34 @@ pub fn max_pool<T: Copy + PartialOrd>(input: &Tensor3<T>) -> Tensor3<T> {
     }
 }
 
-/// Nearest-neighbour upsampling by 2 on every plane.
-pub fn upsample<T: Copy>(input: &Tensor3<T>) -> Tensor3<T> {
+/// Nearest-neighbour upsampling by 2 on every plane: each input row is doubled once and
+/// copied into both output rows.
+pub fn upsample<T: Copy + Default>(input: &Tensor3<T>) -> Tensor3<T> {
+    let s = input.shape();
+    let out_shape = Shape::new(s.c, s.h * 2, s.w * 2);
+    let mut out = Tensor3::zeros(out_shape);
+    if s.w == 0 {
+        return out;
+    }
+    let ow = out_shape.w;
+    for (src, dst) in input
+        .data
+        .chunks_exact(s.w)
+        .zip(out.data.chunks_exact_mut(2 * ow))
+    {
+        let (first, second) = dst.split_at_mut(ow);
+        for (d, &v) in first.chunks_exact_mut(2).zip(src) {
+            d[0] = v;
+            d[1] = v;
+        }
+        second.copy_from_slice(first);
+    }
+    out
+}
+
+/// Nearest-neighbour upsampling computed value by value: output `(y, x)` is input
+/// `(y / 2, x / 2)`, the reference [`upsample`] is tested against.
+pub fn upsample_reference<T: Copy>(input: &Tensor3<T>) -> Tensor3<T> {
     let s = input.shape();
     let out_shape = Shape::new(s.c, s.h * 2, s.w * 2);
     let mut out = Vec::with_capacity(out_shape.len());
@@ -142,6 +204,44 @@ mod tests {
         assert_eq!(max_pool(&t).data(), &[5, 9]);
         let u = upsample(&Tensor3::from_vec(Shape::new(1, 1, 2), vec![7i8, -3]).unwrap());
         assert_eq!(u.data(), &[7, 7, -3, -3, 7, 7, -3, -3]);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig {
+            cases: 300,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0x9001),
+            ..proptest::prelude::ProptestConfig::default()
+        })]
+
+        /// The row-wise pooling and upsampling equal the value-by-value references on any
+        /// shape (odd heights and widths, empty maps), for u8 and for f32 with signed zeros
+        /// (compared as bits: which of two equal values is kept counts).
+        #[test]
+        fn pool_and_upsample_equal_the_references(
+            c in 0usize..4,
+            h in 0usize..9,
+            w in 0usize..13,
+            seed in proptest::prelude::any::<u64>(),
+        ) {
+            let shape = Shape::new(c, h, w);
+            let mut rng = inhand_tests::SplitMix(seed);
+            let u: Vec<u8> = (0..shape.len()).map(|_| (rng.next_u64() % 5) as u8 * 60).collect();
+            let f: Vec<f32> = u
+                .iter()
+                .map(|&v| match v {
+                    0 => 0.0,
+                    60 => -0.0,
+                    v => v as f32 - 130.0,
+                })
+                .collect();
+            let u = Tensor3::from_vec(shape, u).unwrap();
+            let f = Tensor3::from_vec(shape, f).unwrap();
+            let bits = |t: &Tensor3<f32>| t.data().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            proptest::prop_assert_eq!(max_pool(&u), max_pool_reference(&u));
+            proptest::prop_assert_eq!(upsample(&u), upsample_reference(&u));
+            proptest::prop_assert_eq!(bits(&max_pool(&f)), bits(&max_pool_reference(&f)));
+            proptest::prop_assert_eq!(bits(&upsample(&f)), bits(&upsample_reference(&f)));
+        }
     }
 
     #[test]
