@@ -7,6 +7,11 @@
 //! cargo bench -p quant --bench inference -- --warm-up-time 1 --measurement-time 5
 //! ```
 //!
+//! `golden_int8_reuse` and `float32_reuse` run the same inferences through `golden::Golden`
+//! and `float::Float`, which write into the previous inference's maps and keep their scratch:
+//! `golden_int8` and `float32` allocate every map afresh, and the allocator hands freed memory
+//! back to the system between inferences, so they also pay the page faults of fresh pages.
+//!
 //! The weights, records and image are deterministic pseudo-random data (`common`). Record
 //! weights are dense (almost all non-zero), so the golden model does its full 15.2 M
 //! multiplications. `cargo run --release -p quant --example bench_onnx -- DIR` writes the same
@@ -37,6 +42,24 @@ fn inference(c: &mut Criterion) {
     });
     g.bench_function("float32", |b| {
         b.iter(|| float::infer(black_box(&weights), black_box(&img)).unwrap())
+    });
+    // The same inferences into the maps of the previous one, with the scratch kept: what a
+    // loop over images pays once the allocator is out of the way.
+    let mut gold = golden::Golden::new();
+    let mut gout = golden::infer(&stream, &img).unwrap();
+    g.bench_function("golden_int8_reuse", |b| {
+        b.iter(|| {
+            gold.infer_into(black_box(&stream), black_box(&img), &mut gout)
+                .unwrap()
+        })
+    });
+    let mut flt = float::Float::new();
+    let mut fout = float::infer(&weights, &img).unwrap();
+    g.bench_function("float32_reuse", |b| {
+        b.iter(|| {
+            flt.infer_into(black_box(&weights), black_box(&img), &mut fout)
+                .unwrap()
+        })
     });
     let model = tract_onnx::onnx()
         .model_for_read(&mut &export(&weights, &ExportOptions::default())[..])

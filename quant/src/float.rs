@@ -11,7 +11,7 @@ use sha2::{Digest, Sha256};
 
 use crate::error::{QuantError, Result, clip_name};
 use crate::network::{ConvSpec, LayerKind, Network, Shape, TAPS};
-use crate::tensor::{Tensor3, max_pool, upsample};
+use crate::tensor::{Tensor3, max_pool_into, upsample_into};
 
 /// Weights and bias of one convolution in PyTorch layout.
 #[derive(Clone, Debug, PartialEq)]
@@ -256,16 +256,36 @@ const BLOCK: usize = 6;
 /// `pw = w + 2`, so output position `i = y * pw + x` reads tap `(ky, kx)` at `i + ky * pw + kx`;
 /// a strip of 16 positions keeps the sums of up to six output features while every (feature,
 /// tap) window is loaded once. On x86-64 with AVX2 the strips run eight lanes wide.
+#[cfg(test)]
 pub(crate) fn conv3x3_f32(input: &Tensor3<f32>, p: &ConvParams, cout: usize) -> Tensor3<f32> {
     let s = input.shape();
     let mut out = Tensor3::zeros(Shape::new(cout, s.h, s.w));
+    conv3x3_f32_into(input, p, &mut Scratch::default(), &mut out);
+    out
+}
+
+/// The buffers of the fast float convolution, kept across layers and inferences.
+#[derive(Default)]
+struct Scratch {
+    padded: Vec<f32>,
+    weights: Vec<f32>,
+    flat: Vec<f32>,
+}
+
+/// [`conv3x3_f32`] into `out`, whose planes (one per output feature) have the input's size.
+fn conv3x3_f32_into(input: &Tensor3<f32>, p: &ConvParams, scratch: &mut Scratch, out: &mut Tensor3<f32>) {
+    let s = input.shape();
+    let cout = out.shape().c;
+    assert_eq!((out.shape().h, out.shape().w), (s.h, s.w), "the output planes");
     if cout == 0 || s.h == 0 || s.w == 0 {
-        return out;
+        return;
     }
     let pw = s.w + 2;
     let n = (s.h * pw).div_ceil(STRIP) * STRIP;
     let plane = n + 2 * pw + 2;
-    let mut padded = vec![0f32; s.c * plane];
+    let padded = &mut scratch.padded;
+    padded.clear();
+    padded.resize(s.c * plane, 0.0);
     for c in 0..s.c {
         for y in 0..s.h {
             let dst = c * plane + (y + 1) * pw + 1;
@@ -273,7 +293,9 @@ pub(crate) fn conv3x3_f32(input: &Tensor3<f32>, p: &ConvParams, cout: usize) -> 
         }
     }
     // Weight of (input feature, tap, output feature) at `(c * 9 + t) * cout + o`.
-    let mut weights = vec![0f32; s.c * TAPS * cout];
+    let weights = &mut scratch.weights;
+    weights.clear();
+    weights.resize(s.c * TAPS * cout, 0.0);
     for o in 0..cout {
         for c in 0..s.c {
             for t in 0..TAPS {
@@ -282,8 +304,8 @@ pub(crate) fn conv3x3_f32(input: &Tensor3<f32>, p: &ConvParams, cout: usize) -> 
         }
     }
     let x = FlatF32 {
-        data: &padded,
-        weights: &weights,
+        data: padded,
+        weights,
         bias: &p.bias,
         c: s.c,
         cout,
@@ -291,23 +313,24 @@ pub(crate) fn conv3x3_f32(input: &Tensor3<f32>, p: &ConvParams, cout: usize) -> 
         plane,
         n,
     };
-    let mut flat = vec![0f32; cout * n];
+    let flat = &mut scratch.flat;
+    flat.clear();
+    flat.resize(cout * n, 0.0);
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2.
-        unsafe { blocks_avx2(&x, &mut flat) };
+        unsafe { blocks_avx2(&x, flat) };
     } else {
-        blocks(&x, &mut flat);
+        blocks(&x, flat);
     }
     #[cfg(not(target_arch = "x86_64"))]
-    blocks(&x, &mut flat);
+    blocks(&x, flat);
     for o in 0..cout {
         let src = &flat[o * n..(o + 1) * n];
         for (row, r) in out.plane_mut(o).chunks_exact_mut(s.w).zip(src.chunks(pw)) {
             row.copy_from_slice(&r[..s.w]);
         }
     }
-    out
 }
 
 /// The padded, flattened input and the reordered weights of one fast float convolution.
@@ -463,47 +486,92 @@ impl FloatOutputs {
 /// shape, and activations that overflow f32 (finite weights large enough to make a layer's
 /// output infinite or NaN), are errors; the latter names the first such layer.
 pub fn infer(weights: &FloatWeights, image: &Tensor3<u8>) -> Result<FloatOutputs> {
-    let net = Network::inhand();
-    if image.shape() != net.input() {
-        return Err(QuantError::Shape {
-            what: "float reference input",
-            detail: format!(
-                "image is {}, the network takes {}",
-                image.shape(),
-                net.input()
-            ),
-        });
+    let mut out = FloatOutputs { layers: Vec::new() };
+    Float::new().infer_into(weights, image, &mut out)?;
+    Ok(out)
+}
+
+/// The float32 reference with the buffers it keeps between inferences: [`Float::infer_into`]
+/// writes into the maps of the previous inference and reuses its scratch, so a loop over
+/// images asks the allocator (and the operating system, for fresh zeroed pages) for nothing.
+/// The results are those of [`infer`].
+#[derive(Default)]
+pub struct Float {
+    scratch: Scratch,
+    image: Vec<f32>,
+}
+
+impl Float {
+    pub fn new() -> Self {
+        Self::default()
     }
-    let image: Tensor3<f32> = image.map(|p| p as f32 / 256.0);
-    let mut layers: Vec<Tensor3<f32>> = Vec::with_capacity(9);
-    for layer in net.layers() {
-        let x = layers.last().unwrap_or(&image);
-        let y = match layer.kind {
-            LayerKind::Conv { index, relu } => {
-                let mut y = conv3x3_f32(x, &weights.convs[index], layer.output.c);
-                // Checked before the ReLU, whose `max(0.0)` would turn a NaN (inf - inf) into
-                // 0; pooling and upsampling only copy values, so they add none.
-                if let Some(i) = y.data().iter().position(|v| !v.is_finite()) {
-                    let s = y.shape();
-                    return Err(QuantError::ActivationOverflow {
-                        layer: layer.name,
-                        value: y.data()[i],
-                        c: i / s.plane(),
-                        y: (i % s.plane()) / s.w,
-                        x: i % s.w,
-                    });
+
+    /// [`infer`] into `out`: every layer's map is written into the one `out` holds at that
+    /// place when its shape matches (and made afresh otherwise). On an error `out` holds
+    /// the layers before the failing one and maps of unspecified values after it.
+    pub fn infer_into(
+        &mut self,
+        weights: &FloatWeights,
+        image: &Tensor3<u8>,
+        out: &mut FloatOutputs,
+    ) -> Result<()> {
+        let net = Network::inhand();
+        if image.shape() != net.input() {
+            return Err(QuantError::Shape {
+                what: "float reference input",
+                detail: format!(
+                    "image is {}, the network takes {}",
+                    image.shape(),
+                    net.input()
+                ),
+            });
+        }
+        self.image.clear();
+        self.image.extend(image.data().iter().map(|&p| p as f32 / 256.0));
+        let image = Tensor3::from_vec(image.shape(), std::mem::take(&mut self.image))
+            .expect("one value per pixel");
+        let layers = &mut out.layers;
+        layers.truncate(net.layers().len());
+        let mut result = Ok(());
+        for (i, layer) in net.layers().iter().enumerate() {
+            if layers.len() == i || layers[i].shape() != layer.output {
+                let fresh = Tensor3::zeros(layer.output);
+                if layers.len() == i {
+                    layers.push(fresh);
+                } else {
+                    layers[i] = fresh;
                 }
-                if relu {
-                    y.data_mut().iter_mut().for_each(|v| *v = v.max(0.0));
-                }
-                y
             }
-            LayerKind::MaxPool => max_pool(x),
-            LayerKind::Upsample => upsample(x),
-        };
-        layers.push(y);
+            let (done, rest) = layers.split_at_mut(i);
+            let x = done.last().unwrap_or(&image);
+            let y = &mut rest[0];
+            match layer.kind {
+                LayerKind::Conv { index, relu } => {
+                    conv3x3_f32_into(x, &weights.convs[index], &mut self.scratch, y);
+                    // Checked before the ReLU, whose `max(0.0)` would turn a NaN (inf - inf)
+                    // into 0; pooling and upsampling only copy values, so they add none.
+                    if let Some(i) = y.data().iter().position(|v| !v.is_finite()) {
+                        let s = y.shape();
+                        result = Err(QuantError::ActivationOverflow {
+                            layer: layer.name,
+                            value: y.data()[i],
+                            c: i / s.plane(),
+                            y: (i % s.plane()) / s.w,
+                            x: i % s.w,
+                        });
+                        break;
+                    }
+                    if relu {
+                        y.data_mut().iter_mut().for_each(|v| *v = v.max(0.0));
+                    }
+                }
+                LayerKind::MaxPool => max_pool_into(x, y),
+                LayerKind::Upsample => upsample_into(x, y),
+            }
+        }
+        self.image = image.into_vec();
+        result
     }
-    Ok(FloatOutputs { layers })
 }
 
 #[cfg(test)]
@@ -522,6 +590,42 @@ mod tests {
             2 => rng.unit() * 1e-30,
             3 => rng.unit() * 1e6,
             _ => rng.unit(),
+        }
+    }
+
+    /// Inferences into the maps of earlier ones (other images, other weights, a map of
+    /// another shape) give exactly the bits fresh inferences give.
+    #[test]
+    fn inference_into_reused_maps_equals_a_fresh_one() {
+        let net = Network::inhand();
+        let mut float = Float::new();
+        let mut out = FloatOutputs {
+            layers: vec![Tensor3::zeros(Shape::new(1, 2, 3))],
+        };
+        let bits = |o: &FloatOutputs| -> Vec<Vec<u32>> {
+            o.layers
+                .iter()
+                .map(|t| t.data().iter().map(|v| v.to_bits()).collect())
+                .collect()
+        };
+        for seed in 0..3u64 {
+            let mut rng = Rng(seed);
+            let convs = net
+                .convs()
+                .iter()
+                .map(|s| ConvParams {
+                    weight: (0..s.cout * s.cin * TAPS).map(|_| rng.unit() * 0.3).collect(),
+                    bias: (0..s.cout).map(|_| rng.unit() * 0.1).collect(),
+                })
+                .collect();
+            let weights = FloatWeights::new(convs).unwrap();
+            let image = Tensor3::from_vec(
+                net.input(),
+                (0..net.input().len()).map(|_| rng.next_u64() as u8).collect(),
+            )
+            .unwrap();
+            float.infer_into(&weights, &image, &mut out).unwrap();
+            assert_eq!(bits(&out), bits(&infer(&weights, &image).unwrap()), "seed {seed}");
         }
     }
 

@@ -19,7 +19,7 @@
 use crate::error::{QuantError, Result};
 use crate::network::{IMAGE_CHANNELS, LANES, Layer, LayerKind, Network, Shape, TAPS};
 use crate::record::{RecordStream, WeightRecord};
-use crate::tensor::{Tensor3, max_pool, upsample};
+use crate::tensor::{Tensor3, max_pool_into, upsample_into};
 
 /// Where two feature maps first differ: `(channel, y, x, left value, right value)`.
 pub type Difference = (usize, usize, usize, i32, i32);
@@ -652,39 +652,110 @@ pub fn infer_from(stream: &RecordStream, first: usize, input: &Tensor3<u8>) -> R
     Ok(run(stream, layers, input))
 }
 
+/// The golden model with the buffers it keeps between inferences: [`Golden::infer_into`]
+/// writes into the maps of the previous inference and reuses its scratch, so a loop over
+/// images asks the allocator (and the operating system, for fresh zeroed pages) for nothing.
+/// The results are those of [`infer`].
+#[derive(Default)]
+pub struct Golden {
+    scratch: Scratch,
+}
+
+impl Golden {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// [`infer`] into `out`: every layer's map is written into the one `out` holds at that
+    /// place when its kind and shape match (and made afresh otherwise).
+    pub fn infer_into(
+        &mut self,
+        stream: &RecordStream,
+        image: &Tensor3<u8>,
+        out: &mut GoldenOutputs,
+    ) -> Result<()> {
+        let want = Network::inhand().input();
+        if image.shape() != want {
+            return Err(QuantError::Shape {
+                what: "golden model input",
+                detail: format!("image is {}, the network takes {want}", image.shape()),
+            });
+        }
+        run_into(
+            stream,
+            Network::inhand().layers(),
+            image,
+            &mut self.scratch,
+            &mut out.layers,
+        );
+        Ok(())
+    }
+}
+
 /// The layers on `input`, whose planes are the first layer's or scaled alike; its features
 /// are the first layer's.
 fn run(stream: &RecordStream, layers: &[Layer], input: &Tensor3<u8>) -> Vec<Fmap> {
+    let mut out = Vec::with_capacity(layers.len());
+    run_into(stream, layers, input, &mut Scratch::default(), &mut out);
+    out
+}
+
+/// The map `slot` holds when it is a u8 map of `shape`, else a new one put there.
+fn u8_slot(slot: &mut Fmap, shape: Shape) -> &mut Tensor3<u8> {
+    if !matches!(slot, Fmap::U8(t) if t.shape() == shape) {
+        *slot = Fmap::U8(Tensor3::zeros(shape));
+    }
+    match slot {
+        Fmap::U8(t) => t,
+        Fmap::I8(_) => unreachable!("made a u8 map above"),
+    }
+}
+
+/// [`run`] into `out`, reusing its maps where they fit.
+fn run_into(
+    stream: &RecordStream,
+    layers: &[Layer],
+    input: &Tensor3<u8>,
+    scratch: &mut Scratch,
+    out: &mut Vec<Fmap>,
+) {
     let kernel = Kernel::detect();
-    let mut scratch = Scratch::default();
-    let mut out: Vec<Fmap> = Vec::with_capacity(layers.len());
-    for layer in layers {
-        let x = match out.last() {
+    out.truncate(layers.len());
+    for (i, layer) in layers.iter().enumerate() {
+        if out.len() == i {
+            out.push(Fmap::I8(Tensor3::zeros(Shape::new(0, 0, 0))));
+        }
+        let (done, rest) = out.split_at_mut(i);
+        let x = match done.last() {
             None => input,
             Some(Fmap::U8(t)) => t,
             Some(Fmap::I8(_)) => unreachable!("only the last layer produces logits"),
         };
-        let y = match layer.kind {
+        let s = x.shape();
+        let slot = &mut rest[0];
+        match layer.kind {
             LayerKind::Conv { index, relu } => {
                 let records = stream.conv(index);
-                let s = x.shape();
                 let shape = Shape::new(records.len(), s.h, s.w);
                 if relu {
-                    let mut t = Tensor3::zeros(shape);
-                    conv_into(kernel, &mut scratch, x, records, &mut t);
-                    Fmap::U8(t)
+                    conv_into(kernel, scratch, x, records, u8_slot(slot, shape));
                 } else {
-                    let mut t = Tensor3::zeros(shape);
-                    conv_into(kernel, &mut scratch, x, records, &mut t);
-                    Fmap::I8(t)
+                    if !matches!(slot, Fmap::I8(t) if t.shape() == shape) {
+                        *slot = Fmap::I8(Tensor3::zeros(shape));
+                    }
+                    if let Fmap::I8(t) = slot {
+                        conv_into(kernel, scratch, x, records, t);
+                    }
                 }
             }
-            LayerKind::MaxPool => Fmap::U8(max_pool(x)),
-            LayerKind::Upsample => Fmap::U8(upsample(x)),
-        };
-        out.push(y);
+            LayerKind::MaxPool => {
+                max_pool_into(x, u8_slot(slot, Shape::new(s.c, s.h / 2, s.w / 2)));
+            }
+            LayerKind::Upsample => {
+                upsample_into(x, u8_slot(slot, Shape::new(s.c, s.h * 2, s.w * 2)));
+            }
+        }
     }
-    out
 }
 
 #[cfg(test)]
@@ -794,6 +865,34 @@ mod tests {
                 prop_assert_eq!(&conv_with::<i8>(k, &input, &records), &want_i8, "{:?}", k);
             }
             prop_assert_eq!(&conv_pre_activation(&input, &records).unwrap(), &want);
+        }
+    }
+
+    /// A stream of the network's convolutions with the random records of [`case`].
+    fn stream(seed: u64) -> RecordStream {
+        let records = Network::inhand()
+            .convs()
+            .iter()
+            .enumerate()
+            .flat_map(|(i, spec)| case(seed + i as u64, Shape::new(spec.cin, 1, 1), spec.cout).1)
+            .collect();
+        RecordStream::new(records).unwrap()
+    }
+
+    /// Inferences into the maps of earlier ones (other images, other records, an output of
+    /// another shape) give exactly what fresh inferences give.
+    #[test]
+    fn inference_into_reused_maps_equals_a_fresh_one() {
+        let input = Network::inhand().input();
+        let mut golden = Golden::new();
+        let mut out = GoldenOutputs {
+            layers: vec![Fmap::I8(Tensor3::zeros(Shape::new(2, 3, 4)))],
+        };
+        for seed in 0..3 {
+            let (image, _) = case(100 + seed, input, 0);
+            let stream = stream(10 * seed);
+            golden.infer_into(&stream, &image, &mut out).unwrap();
+            assert_eq!(out, infer(&stream, &image).unwrap(), "seed {seed}");
         }
     }
 

@@ -94,11 +94,19 @@ impl<T: Copy> Tensor3<T> {
 /// only when greater), walked over whole rows so the compiler vectorises them.
 pub fn max_pool<T: Copy + Default + PartialOrd>(input: &Tensor3<T>) -> Tensor3<T> {
     let s = input.shape();
+    let mut out = Tensor3::zeros(Shape::new(s.c, s.h / 2, s.w / 2));
+    max_pool_into(input, &mut out);
+    out
+}
+
+/// [`max_pool`] into `out`, whose shape must be the pooled one.
+pub(crate) fn max_pool_into<T: Copy + PartialOrd>(input: &Tensor3<T>, out: &mut Tensor3<T>) {
+    let s = input.shape();
     let out_shape = Shape::new(s.c, s.h / 2, s.w / 2);
-    let mut out = Tensor3::zeros(out_shape);
+    assert_eq!(out.shape, out_shape, "the pooled shape");
     let (ow, w) = (out_shape.w, s.w);
     if ow == 0 {
-        return out;
+        return;
     }
     let mut outs = out.data.chunks_exact_mut(ow);
     for c in 0..s.c {
@@ -122,7 +130,6 @@ pub fn max_pool<T: Copy + Default + PartialOrd>(input: &Tensor3<T>) -> Tensor3<T
             }
         }
     }
-    out
 }
 
 /// 2x2 max pooling computed value by value: the reference [`max_pool`] is tested against.
@@ -154,10 +161,18 @@ pub fn max_pool_reference<T: Copy + PartialOrd>(input: &Tensor3<T>) -> Tensor3<T
 /// copied into both output rows.
 pub fn upsample<T: Copy + Default>(input: &Tensor3<T>) -> Tensor3<T> {
     let s = input.shape();
+    let mut out = Tensor3::zeros(Shape::new(s.c, s.h * 2, s.w * 2));
+    upsample_into(input, &mut out);
+    out
+}
+
+/// [`upsample`] into `out`, whose shape must be the upsampled one.
+pub(crate) fn upsample_into<T: Copy>(input: &Tensor3<T>, out: &mut Tensor3<T>) {
+    let s = input.shape();
     let out_shape = Shape::new(s.c, s.h * 2, s.w * 2);
-    let mut out = Tensor3::zeros(out_shape);
+    assert_eq!(out.shape, out_shape, "the upsampled shape");
     if s.w == 0 {
-        return out;
+        return;
     }
     let ow = out_shape.w;
     for (src, dst) in input
@@ -172,7 +187,6 @@ pub fn upsample<T: Copy + Default>(input: &Tensor3<T>) -> Tensor3<T> {
         }
         second.copy_from_slice(first);
     }
-    out
 }
 
 /// Nearest-neighbour upsampling computed value by value: output `(y, x)` is input
