@@ -273,10 +273,19 @@ struct Scratch {
 }
 
 /// [`conv3x3_f32`] into `out`, whose planes (one per output feature) have the input's size.
-fn conv3x3_f32_into(input: &Tensor3<f32>, p: &ConvParams, scratch: &mut Scratch, out: &mut Tensor3<f32>) {
+fn conv3x3_f32_into(
+    input: &Tensor3<f32>,
+    p: &ConvParams,
+    scratch: &mut Scratch,
+    out: &mut Tensor3<f32>,
+) {
     let s = input.shape();
     let cout = out.shape().c;
-    assert_eq!((out.shape().h, out.shape().w), (s.h, s.w), "the output planes");
+    assert_eq!(
+        (out.shape().h, out.shape().w),
+        (s.h, s.w),
+        "the output planes"
+    );
     if cout == 0 || s.h == 0 || s.w == 0 {
         return;
     }
@@ -527,7 +536,8 @@ impl Float {
             });
         }
         self.image.clear();
-        self.image.extend(image.data().iter().map(|&p| p as f32 / 256.0));
+        self.image
+            .extend(image.data().iter().map(|&p| p as f32 / 256.0));
         let image = Tensor3::from_vec(image.shape(), std::mem::take(&mut self.image))
             .expect("one value per pixel");
         let layers = &mut out.layers;
@@ -614,18 +624,26 @@ mod tests {
                 .convs()
                 .iter()
                 .map(|s| ConvParams {
-                    weight: (0..s.cout * s.cin * TAPS).map(|_| rng.unit() * 0.3).collect(),
+                    weight: (0..s.cout * s.cin * TAPS)
+                        .map(|_| rng.unit() * 0.3)
+                        .collect(),
                     bias: (0..s.cout).map(|_| rng.unit() * 0.1).collect(),
                 })
                 .collect();
             let weights = FloatWeights::new(convs).unwrap();
             let image = Tensor3::from_vec(
                 net.input(),
-                (0..net.input().len()).map(|_| rng.next_u64() as u8).collect(),
+                (0..net.input().len())
+                    .map(|_| rng.next_u64() as u8)
+                    .collect(),
             )
             .unwrap();
             float.infer_into(&weights, &image, &mut out).unwrap();
-            assert_eq!(bits(&out), bits(&infer(&weights, &image).unwrap()), "seed {seed}");
+            assert_eq!(
+                bits(&out),
+                bits(&infer(&weights, &image).unwrap()),
+                "seed {seed}"
+            );
         }
     }
 

@@ -112,7 +112,13 @@ pub fn conv_pre_activation(input: &Tensor3<u8>, records: &[WeightRecord]) -> Res
     check_lanes(input)?;
     let s = input.shape();
     let mut out = Tensor3::zeros(Shape::new(records.len(), s.h, s.w));
-    conv_into(Kernel::detect(), &mut Scratch::default(), input, records, &mut out);
+    conv_into(
+        Kernel::detect(),
+        &mut Scratch::default(),
+        input,
+        records,
+        &mut out,
+    );
     Ok(out)
 }
 
@@ -565,11 +571,17 @@ mod x86 {
                         }
                         Flat::U8(d) => {
                             let (lo, hi) = words16(s0, s1);
-                            _mm_storeu_si128(d.as_mut_ptr().add(at).cast(), _mm_packus_epi16(lo, hi));
+                            _mm_storeu_si128(
+                                d.as_mut_ptr().add(at).cast(),
+                                _mm_packus_epi16(lo, hi),
+                            );
                         }
                         Flat::I8(d) => {
                             let (lo, hi) = words16(s0, s1);
-                            _mm_storeu_si128(d.as_mut_ptr().add(at).cast(), _mm_packs_epi16(lo, hi));
+                            _mm_storeu_si128(
+                                d.as_mut_ptr().add(at).cast(),
+                                _mm_packs_epi16(lo, hi),
+                            );
                         }
                     }
                 }
@@ -906,9 +918,17 @@ mod tests {
             let (input, records) = case(seed as u64, Shape::new(c, h, w), cout);
             let want = conv_pre_activation_reference(&input, &records).unwrap();
             for k in kernels() {
-                assert_eq!(conv_with::<i32>(k, &input, &records), want, "{k:?} at {c}x{h}x{w}");
+                assert_eq!(
+                    conv_with::<i32>(k, &input, &records),
+                    want,
+                    "{k:?} at {c}x{h}x{w}"
+                );
                 let u = clamped(&want, |v| v.clamp(0, 255) as u8);
-                assert_eq!(conv_with::<u8>(k, &input, &records), u, "{k:?} at {c}x{h}x{w}");
+                assert_eq!(
+                    conv_with::<u8>(k, &input, &records),
+                    u,
+                    "{k:?} at {c}x{h}x{w}"
+                );
             }
         }
     }
