@@ -8,13 +8,15 @@
 //! out  = clamp(y, 0, 255) after ReLU layers, clamp(y, -128, 127) for the logit
 //! ```
 //!
-//! This is the fast path: each convolution's input is widened once into zero-padded i16 planes
-//! holding two input features interleaved per pixel, and a strip of 32 output pixels keeps its
-//! i32 accumulators in registers while every (feature pair, tap) is added with one i16
-//! multiply-add per pair of products (pmaddwd: SSE2, the x86-64 baseline, or AVX2 when the CPU
-//! has it; plain Rust elsewhere). Each tap product fits an i16 (|w| <= 128, x <= 255) and the
-//! record's accumulator bound keeps the i32 sum exact, so every path computes the same bits. The
-//! integration tests compare it to a plain loop-by-loop reference on random records.
+//! This is the fast path (design.md section 12.1): each convolution's input is widened once
+//! into zero-padded planes of 32-bit words, each holding two input features as i16 halves, and a
+//! strip of 16 output positions keeps the i32 accumulators of six output features in registers
+//! while every (feature pair, tap) is added with one i16 multiply-add per pair of products
+//! (AVX2 `vpmaddwd` when the CPU has it; plain Rust elsewhere). Each tap product fits an i16
+//! (|w| <= 128, x <= 255) and the record's accumulator bound keeps the i32 sum exact, so every
+//! path computes the same bits; the layers' outputs leave the kernel already shifted and
+//! clamped (saturating packs). [`Golden`] keeps the maps and the scratch between inferences.
+//! The unit tests compare the kernels to a plain loop-by-loop reference on random records.
 
 use crate::error::{QuantError, Result};
 use crate::network::{IMAGE_CHANNELS, LANES, Layer, LayerKind, Network, Shape, TAPS};
@@ -178,7 +180,7 @@ enum Flat<'a> {
 
 impl Flat<'_> {
     /// Planes `o0..` of the same kind.
-    fn from_plane(&mut self, o0: usize, n: usize) -> Flat<'_> {
+    fn planes_from(&mut self, o0: usize, n: usize) -> Flat<'_> {
         match self {
             Flat::I32(v) => Flat::I32(&mut v[o0 * n..]),
             Flat::U8(v) => Flat::U8(&mut v[o0 * n..]),
@@ -307,7 +309,7 @@ fn conv_into<T: OutValue>(
     let mut o0 = 0;
     while o0 < records.len() {
         let o = BLOCK.min(records.len() - o0);
-        kernel.run(&x, &w, o0, o, &mut flat.from_plane(o0, x.n));
+        kernel.run(&x, &w, o0, o, &mut flat.planes_from(o0, x.n));
         o0 += o;
     }
     for o in 0..records.len() {
