@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::code::{Finger, FlexBits};
-use crate::detect::{Blob, ColourModel, Detector, DetectorConfig};
+use crate::detect::{Blob, ColourModel, Detector, DetectorConfig, Roi};
 use crate::features::{Calibration, CalibrationRefused, FlexConfig, FlexFeatures};
 use crate::lift::{Lifter, LifterConfig, window_depth};
 use crate::track::{MarkerState, Tracker, TrackerConfig, label_open_hand};
@@ -179,6 +179,11 @@ pub struct CameraFrameOut {
     pub refused: Option<CalibrationRefused>,
 }
 
+/// Once tracking, the detector looks only at the box of the predicted hand (the markers and
+/// each finger's reach) grown by this many pixels (the spec's "predicted hand hull + 40 px";
+/// at the hand speeds of the task a marker moves under 8 px a frame).
+pub const ROI_MARGIN_PX: f64 = 40.0;
+
 /// Frames (half a second) with at most two markers tracked before the hand counts as lost.
 pub const HAND_LOST_FRAMES: u32 = 15;
 /// Refused calibration frames after which the labelling is distrusted and redone.
@@ -242,7 +247,14 @@ impl CameraSide {
                 got: frame.depth_mm.len(),
             });
         }
-        let blobs = self.detector.detect(frame)?;
+        let window = Roi::around(
+            &self.tracker.hand_points(),
+            ROI_MARGIN_PX,
+            frame.width,
+            frame.height,
+        )
+        .unwrap_or(Roi::full(frame));
+        let blobs = self.detector.detect_in(frame, window)?;
         let mut lost_now = false;
         if !self.tracker.is_initialised()
             && let Some(pixels) = self.label(frame, &blobs)
@@ -374,6 +386,30 @@ mod tests {
         let back = side.process(&open).unwrap();
         assert_eq!(back.status, CameraStatus::Calibrated);
         assert!(back.markers.iter().all(|m| m.state == MarkerState::Tracked));
+    }
+
+    /// The power grasp during the hold, where the fingernail markers have turned out of view
+    /// before their lengths crossed the threshold: the four long fingers' flexions complete and
+    /// hold (the thumb's bit is not asserted: its tip's association in the fist is not reliable
+    /// yet, `docs/teleop/lwr.md` section 8).
+    #[test]
+    fn the_long_fingers_hold_their_flexion_while_their_tips_are_out_of_view() {
+        use crate::scene::true_flex;
+        let s = scene();
+        let mut side = CameraSide::new(CameraConfig::default(), *s.intrinsics()).unwrap();
+        let mut hidden_tips = 0;
+        for k in 0..560 {
+            let (frame, visible) = s.frame(k);
+            let out = side.process(&frame).unwrap();
+            if k >= 530 {
+                let want = true_flex(&s.script().joints(frame.t_s)).flags();
+                let got = out.flex.expect("calibrated").flags();
+                assert_eq!(got[1..], want[1..], "frame {k}");
+                assert!(want[1..].iter().all(|&b| b));
+                hidden_tips += (7..MARKERS).filter(|&m| !visible[m]).count();
+            }
+        }
+        assert!(hidden_tips > 0, "the tips were never out of view");
     }
 
     #[test]

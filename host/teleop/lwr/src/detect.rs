@@ -80,6 +80,71 @@ pub struct Blob {
     pub split: bool,
 }
 
+/// A window of the image, pixels `u0..u1` by `v0..v1`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Roi {
+    pub u0: u32,
+    pub v0: u32,
+    pub u1: u32,
+    pub v1: u32,
+}
+
+impl Roi {
+    /// The whole frame.
+    pub fn full(frame: &Frame) -> Roi {
+        Roi {
+            u0: 0,
+            v0: 0,
+            u1: frame.width,
+            v1: frame.height,
+        }
+    }
+
+    /// The box around `points` grown by `margin` pixels on every side, inside `width` x
+    /// `height`; `None` without a finite point.
+    pub fn around(points: &[[f64; 2]], margin: f64, width: u32, height: u32) -> Option<Roi> {
+        let finite = points
+            .iter()
+            .filter(|p| p[0].is_finite() && p[1].is_finite());
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in finite {
+            for i in 0..2 {
+                lo[i] = lo[i].min(p[i]);
+                hi[i] = hi[i].max(p[i]);
+            }
+        }
+        if lo[0] > hi[0] {
+            return None;
+        }
+        let c = |x: f64, max: u32| x.clamp(0.0, f64::from(max)) as u32;
+        Some(Roi {
+            u0: c((lo[0] - margin).floor(), width),
+            v0: c((lo[1] - margin).floor(), height),
+            u1: c((hi[0] + margin).ceil() + 1.0, width),
+            v1: c((hi[1] + margin).ceil() + 1.0, height),
+        })
+    }
+
+    fn clamped(self, width: u32, height: u32) -> Roi {
+        let u1 = self.u1.min(width);
+        let v1 = self.v1.min(height);
+        Roi {
+            u0: self.u0.min(u1),
+            v0: self.v0.min(v1),
+            u1,
+            v1,
+        }
+    }
+
+    pub fn width(&self) -> u32 {
+        self.u1 - self.u0
+    }
+
+    pub fn height(&self) -> u32 {
+        self.v1 - self.v0
+    }
+}
+
 /// The histogram's bins: 5 bits of each channel.
 const BINS: usize = 32 * 32 * 32;
 
@@ -268,6 +333,11 @@ impl Detector {
 
     /// The marker mask (255 = marker-coloured).
     pub fn mask(&self, frame: &Frame) -> Result<GrayImage, DetectError> {
+        self.mask_in(frame, Roi::full(frame))
+    }
+
+    /// The marker mask of the window `roi` (its pixel `(0, 0)` is the frame's `(roi.u0, roi.v0)`).
+    fn mask_in(&self, frame: &Frame, roi: Roi) -> Result<GrayImage, DetectError> {
         let (w, h) = (frame.width, frame.height);
         if frame.rgb.len() != w as usize * h as usize * 3 {
             return Err(DetectError::FrameSize {
@@ -278,18 +348,20 @@ impl Detector {
             });
         }
         let t = self.config.threshold;
-        let data = frame
-            .rgb
-            .chunks_exact(3)
-            .map(|p| {
+        let roi = roi.clamped(w, h);
+        let mut data = Vec::with_capacity(roi.width() as usize * roi.height() as usize);
+        for v in roi.v0..roi.v1 {
+            let row = (v as usize * w as usize + roi.u0 as usize) * 3;
+            let end = (v as usize * w as usize + roi.u1 as usize) * 3;
+            data.extend(frame.rgb[row..end].chunks_exact(3).map(|p| {
                 if self.model.probability([p[0], p[1], p[2]]) >= t {
                     255
                 } else {
                     0
                 }
-            })
-            .collect();
-        GrayImage::from_raw(w, h, data).ok_or(DetectError::FrameSize {
+            }));
+        }
+        GrayImage::from_raw(roi.width(), roi.height(), data).ok_or(DetectError::FrameSize {
             index: frame.index,
             width: w,
             height: h,
@@ -299,7 +371,15 @@ impl Detector {
 
     /// The measurements of one frame.
     pub fn detect(&self, frame: &Frame) -> Result<Vec<Blob>, DetectError> {
-        let mask = self.mask(frame)?;
+        self.detect_in(frame, Roi::full(frame))
+    }
+
+    /// The measurements inside the window `roi` (clamped to the frame), in frame pixels: the
+    /// tracking ROI of the spec's fault table (the predicted hand's box and a margin), which
+    /// also makes a frame cheaper. A blob cut by the window's edge is measured by its inside.
+    pub fn detect_in(&self, frame: &Frame, roi: Roi) -> Result<Vec<Blob>, DetectError> {
+        let roi = roi.clamped(frame.width, frame.height);
+        let mask = self.mask_in(frame, roi)?;
         let labels = connected_components(&mask, Connectivity::Eight, Luma([0u8]));
         let mut moments: Vec<Moments> = Vec::new();
         for (u, v, l) in labels.enumerate_pixels() {
@@ -312,9 +392,14 @@ impl Detector {
             }
             moments[l - 1].add(f64::from(u), f64::from(v));
         }
-        Ok(self.blobs(&moments, |label, dir, centre| {
+        let mut blobs = self.blobs(&moments, |label, dir, centre| {
             split_halves(&labels, label, dir, centre)
-        }))
+        });
+        for b in &mut blobs {
+            b.u += f64::from(roi.u0);
+            b.v += f64::from(roi.v0);
+        }
+        Ok(blobs)
     }
 
     /// Filter the components' moments into blobs; `halves` gives the two halves' moments of a
@@ -487,6 +572,31 @@ mod tests {
         }
         assert!(!in_blue_box([205.0, 150.0, 125.0]));
         assert!(in_blue_box([35.0, 60.0, 190.0]));
+    }
+
+    #[test]
+    fn a_window_finds_the_blobs_inside_it_at_their_frame_pixels() {
+        let discs = [
+            ([20.0, 15.0], 3.0),
+            ([60.0, 30.0], 3.0),
+            ([90.0, 50.0], 3.0),
+        ];
+        let f = frame_with(120, 80, &discs);
+        let d = detector();
+        let full = d.detect(&f).unwrap();
+        let roi = Roi::around(&[[58.0, 28.0], [92.0, 52.0]], 8.0, 120, 80).unwrap();
+        let inside = d.detect_in(&f, roi).unwrap();
+        assert_eq!(full.len(), 3);
+        assert_eq!(inside.len(), 2);
+        for b in &inside {
+            assert!(
+                full.iter()
+                    .any(|a| (a.u - b.u).abs() < 1e-9 && (a.v - b.v).abs() < 1e-9)
+            );
+        }
+        assert!(Roi::around(&[], 5.0, 120, 80).is_none());
+        let edge = Roi::around(&[[-30.0, 500.0]], 10.0, 120, 80).unwrap();
+        assert_eq!(d.detect_in(&f, edge).unwrap().len(), 0);
     }
 
     #[test]

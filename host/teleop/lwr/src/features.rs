@@ -9,7 +9,14 @@
 //! one tried. A finger is flexed when `L < tau L_ext` (0.8, the thumb 0.85), extended again when
 //! `L > (tau + 0.05) L_ext` (hysteresis), and a change counts only after it held for three
 //! frames (persistence). A finger whose tip or MCP has no 3-D point this frame, or whose length
-//! exceeds 1.2 `L_ext` (a wrong association), keeps its bit: missing is never "extended".
+//! exceeds 1.2 `L_ext` (a wrong association), keeps its bit: missing is never "extended". A
+//! missing length coasts at its last value: when a change was pending (the tip crossed the
+//! threshold and then turned out of view, as fingernail markers do within a few frames of the
+//! flexion), the missing frames go on counting towards the persistence, so the change completes.
+//! On the rendered task the nails turn away before the length has crossed the threshold (the
+//! PIP and DIP lead the flexion, the tip-to-MCP distance falls last), so a tip out of view for
+//! [`FlexConfig::hidden_flex_frames`] frames in a row while its MCP is seen counts as a flexion
+//! too: an extended finger of a hand facing the camera cannot hide its nail (*assumption*).
 
 use serde::{Deserialize, Serialize};
 
@@ -27,6 +34,10 @@ pub struct FlexConfig {
     pub thumb_mm: [f64; 2],
     /// A length over this many calibrated lengths is not believed.
     pub max_stretch: f64,
+    /// A fingertip out of view for this many frames in a row while its MCP is seen counts as
+    /// flexed (its nail has turned away from the camera, which an extended finger of a hand
+    /// facing the camera cannot do).
+    pub hidden_flex_frames: u32,
 }
 
 impl Default for FlexConfig {
@@ -39,6 +50,7 @@ impl Default for FlexConfig {
             finger_mm: [50.0, 110.0],
             thumb_mm: [40.0, 90.0],
             max_stretch: 1.2,
+            hidden_flex_frames: 6,
         }
     }
 }
@@ -85,6 +97,13 @@ impl FlexConfig {
                 return bad(field, lo, "must be an increasing positive range");
             }
         }
+        if self.hidden_flex_frames == 0 || self.hidden_flex_frames > 300 {
+            return bad(
+                "hidden_flex_frames",
+                f64::from(self.hidden_flex_frames),
+                "must be in 1..=300 frames",
+            );
+        }
         if !(self.max_stretch > 1.0 && self.max_stretch.is_finite()) {
             return bad("max_stretch", self.max_stretch, "must be over 1");
         }
@@ -128,6 +147,8 @@ pub struct FlexFeatures {
     bits: [bool; 5],
     /// A candidate change and for how many frames it held.
     pending: [(bool, u32); 5],
+    /// Frames each tip has been out of view while its MCP was seen.
+    hidden: [u32; 5],
 }
 
 impl FlexFeatures {
@@ -137,6 +158,7 @@ impl FlexFeatures {
             calibration: None,
             bits: [false; 5],
             pending: [(false, 0); 5],
+            hidden: [0; 5],
         }
     }
 
@@ -175,6 +197,7 @@ impl FlexFeatures {
         self.calibration = Some(c);
         self.bits = [false; 5];
         self.pending = [(false, 0); 5];
+        self.hidden = [0; 5];
         Ok(c)
     }
 
@@ -184,23 +207,31 @@ impl FlexFeatures {
         let cal = self.calibration?;
         let l = lengths(points);
         for f in 0..5 {
-            let Some(len) = l[f] else {
-                self.pending[f] = (self.bits[f], 0);
-                continue;
-            };
-            let ratio = len / cal.extended_m[f];
-            if ratio > self.cfg.max_stretch {
-                continue;
-            }
-            let tau = if f == 0 {
-                self.cfg.tau_thumb
+            self.hidden[f] = if points[6 + f].is_none() && points[1 + f].is_some() {
+                self.hidden[f].saturating_add(1)
             } else {
-                self.cfg.tau
+                0
             };
-            let want = if self.bits[f] {
-                ratio <= tau + self.cfg.hysteresis
-            } else {
-                ratio < tau
+            let want = match l[f].map(|len| len / cal.extended_m[f]) {
+                Some(ratio) if ratio <= self.cfg.max_stretch => {
+                    let tau = if f == 0 {
+                        self.cfg.tau_thumb
+                    } else {
+                        self.cfg.tau
+                    };
+                    if self.bits[f] {
+                        ratio <= tau + self.cfg.hysteresis
+                    } else {
+                        ratio < tau
+                    }
+                }
+                // Not believed: the bit and a pending change stay as they are.
+                Some(_) => continue,
+                // Missing: the length coasts at its last value, so a change that was pending
+                // (the tip crossed the threshold, then turned away) goes on counting.
+                None if self.pending[f].1 > 0 => self.pending[f].0,
+                None if self.hidden[f] >= self.cfg.hidden_flex_frames => true,
+                None => continue,
             };
             if want == self.bits[f] {
                 self.pending[f] = (want, 0);
@@ -309,6 +340,47 @@ mod tests {
         for _ in 0..5 {
             assert_eq!(f.update(&stretched).unwrap().code(), "11111");
         }
+    }
+
+    #[test]
+    fn a_tip_that_turns_away_right_after_the_threshold_still_completes_the_flexion() {
+        let mut f = features();
+        f.calibrate(&hand(OPEN)).unwrap();
+        let mut index = OPEN;
+        index[1] = 0.7 * OPEN[1];
+        assert_eq!(f.update(&hand(index)).unwrap().code(), "00000");
+        let mut gone = hand(index);
+        gone[7] = None;
+        assert_eq!(f.update(&gone).unwrap().code(), "00000");
+        assert_eq!(f.update(&gone).unwrap().code(), "01000");
+        for _ in 0..30 {
+            assert_eq!(f.update(&gone).unwrap().code(), "01000");
+        }
+        // An open finger whose tip drops out for a few frames with nothing pending keeps
+        // "extended"; a nail hidden for six frames with its MCP in view is a flexion.
+        let mut middle = hand(index);
+        middle[8] = None;
+        for _ in 0..5 {
+            assert_eq!(f.update(&middle).unwrap().code(), "01000");
+        }
+        assert_eq!(f.update(&hand(index)).unwrap().code(), "01000");
+        for _ in 0..7 {
+            f.update(&middle);
+        }
+        assert_eq!(f.update(&middle).unwrap().code(), "01100");
+        let mut both_gone = middle;
+        both_gone[3] = None;
+        assert_eq!(f.update(&both_gone).unwrap().code(), "01100");
+        for _ in 0..3 {
+            f.update(&hand(index));
+        }
+        assert_eq!(f.update(&hand(index)).unwrap().code(), "01000");
+        // And the release coasts the same way.
+        assert_eq!(f.update(&hand(OPEN)).unwrap().code(), "01000");
+        let mut away = hand(OPEN);
+        away[7] = None;
+        assert_eq!(f.update(&away).unwrap().code(), "01000");
+        assert_eq!(f.update(&away).unwrap().code(), "00000");
     }
 
     #[test]

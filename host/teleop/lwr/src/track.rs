@@ -16,11 +16,22 @@
 //! hypothesis"); the particle's weight is multiplied by `sum L`. Systematic resampling when the
 //! effective sample size falls under half. The output is the best-weighted particle.
 //!
-//! A marker without a measurement coasts (its variance grows); after
-//! [`TrackerConfig::occluded_after`] frames it is `Occluded`, and when its variance reaches
-//! [`TrackerConfig::lost_var_px2`] it is `Lost` (the variance stays there, so that it can be
-//! re-acquired inside a bounded gate). The initial identities come from the calibration
-//! frame's geometry ([`label_open_hand`]).
+//! Every marker's hypothesis also carries the detection probability `P_D`: a measured marker
+//! counts `P_D`, a missed one `1 - P_D` (so a pair is taken only when
+//! `P_D (1 - CP) TP N > (1 - P_D) CP CD`, and a hypothesis that drops markers pays for it).
+//!
+//! A marker without a measurement coasts; after [`TrackerConfig::occluded_after`] frames it is
+//! `Occluded`, and once the random walk's variance over the missed frames reaches
+//! [`TrackerConfig::lost_var_px2`] it is `Lost`. How it coasts depends on the marker (the
+//! sources of the identity switches, found frame by frame on the seeded runs): a palm marker
+//! (wrist, MCP) moves with the palm markers measured this frame and keeps a gate within half
+//! the knuckle spacing, so a distractor crossing the knuckle row cannot hand one MCP's
+//! measurement to its neighbour, and one whose measurement slips more than 3 px from the
+//! palm's median motion (a distractor in front of it) is not believed; a finger's tip (not the
+//! thumb's) that misses a frame is no longer gated around where it was last seen (in a fist it
+//! moves far while out of view, past the neighbouring tips) but re-acquired along its own
+//! finger ([`TrackerConfig::reacquire_px`]); the thumb's tip keeps a one-frame gate. The
+//! initial identities come from the calibration frame's geometry ([`label_open_hand`]).
 
 use inhand_rng::Rng;
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
@@ -75,6 +86,9 @@ pub struct TrackerConfig {
     pub clutter_prior: f64,
     /// Clutter density CD, per px^2 (one over the image area).
     pub clutter_density: f64,
+    /// Detection probability P_D of a marker facing the camera: a marker without a
+    /// measurement costs its hypothesis `1 - P_D`, one with a measurement `P_D`.
+    pub detection_prob: f64,
     /// Mahalanobis gate (chi-square, 2 degrees of freedom, 99.9 %).
     pub gate_d2: f64,
     /// Frames without a measurement before a marker counts as occluded.
@@ -84,6 +98,10 @@ pub struct TrackerConfig {
     pub lost_var_px2: f64,
     /// A fingertip is at most this many times its calibrated image length from its MCP.
     pub tip_reach: f64,
+    /// An occluded fingertip is re-acquired by a free measurement at most this far from its
+    /// finger's line (its MCP and the calibrated MCP-to-tip direction), pixels, and at most
+    /// half as far as from any other finger's line.
+    pub reacquire_px: f64,
     pub seed: u64,
 }
 
@@ -97,10 +115,12 @@ impl Default for TrackerConfig {
             r_px2: 1.0,
             clutter_prior: 0.2,
             clutter_density: 1.0 / (640.0 * 480.0),
+            detection_prob: 0.9,
             gate_d2: 13.8,
             occluded_after: 3,
             lost_var_px2: 100.0,
             tip_reach: 1.3,
+            reacquire_px: 10.0,
             seed: 1,
         }
     }
@@ -123,6 +143,7 @@ impl TrackerConfig {
             ("gate_d2", self.gate_d2),
             ("lost_var_px2", self.lost_var_px2),
             ("tip_reach", self.tip_reach),
+            ("reacquire_px", self.reacquire_px),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(field, v, "must be finite and positive");
@@ -130,6 +151,9 @@ impl TrackerConfig {
         }
         if !(self.clutter_prior > 0.0 && self.clutter_prior < 1.0) {
             return bad("clutter_prior", self.clutter_prior, "must be in (0, 1)");
+        }
+        if !(self.detection_prob > 0.0 && self.detection_prob < 1.0) {
+            return bad("detection_prob", self.detection_prob, "must be in (0, 1)");
         }
         if self.lost_var_px2 <= self.q_px2 {
             return bad("lost_var_px2", self.lost_var_px2, "must exceed q_px2");
@@ -185,7 +209,11 @@ struct Particle {
 pub struct Tracker {
     cfg: TrackerConfig,
     particles: Vec<Particle>,
-    tip_len_px: [f64; 5],
+    /// The calibration frame's MCP-to-tip image vectors.
+    tip_dir_px: [[f64; 2]; 5],
+    /// The largest variance of a coasting palm marker while another palm marker is measured:
+    /// its gate stays within half the calibration frame's smallest palm-marker spacing.
+    palm_coast_var: f64,
     rng: Rng,
 }
 
@@ -200,7 +228,8 @@ impl Tracker {
         Tracker {
             cfg,
             particles: Vec::new(),
-            tip_len_px: [0.0; 5],
+            tip_dir_px: [[0.0; 2]; 5],
+            palm_coast_var: 0.0,
             rng,
         }
     }
@@ -211,6 +240,25 @@ impl Tracker {
 
     pub fn is_initialised(&self) -> bool {
         !self.particles.is_empty()
+    }
+
+    /// Where the hand can be seen next frame, for the detection window: the best hypothesis's
+    /// markers and the far end of each finger's reach (where an occluded tip is looked for);
+    /// empty before [`Tracker::initialise`].
+    pub fn hand_points(&self) -> Vec<[f64; 2]> {
+        let Some(best) = self
+            .particles
+            .iter()
+            .max_by(|a, b| a.log_w.total_cmp(&b.log_w))
+        else {
+            return Vec::new();
+        };
+        let reach = self.cfg.tip_reach;
+        let ends = (0..5).map(|f| {
+            let (m, d) = (best.mean[1 + f], self.tip_dir_px[f]);
+            [m[0] + reach * d[0], m[1] + reach * d[1]]
+        });
+        best.mean.iter().copied().chain(ends).collect()
     }
 
     /// Forget every track (the hand left the view); the next labelling starts again.
@@ -224,9 +272,18 @@ impl Tracker {
             TrackerKind::Rbmcda => self.cfg.particles,
             TrackerKind::NearestNeighbour => 1,
         };
+        let mut spacing = f64::INFINITY;
+        for a in 0..PALM {
+            for b in a + 1..PALM {
+                let d = (pixels[a][0] - pixels[b][0]).hypot(pixels[a][1] - pixels[b][1]);
+                spacing = spacing.min(d);
+            }
+        }
+        self.palm_coast_var = ((0.5 * spacing).powi(2) / self.cfg.gate_d2 - self.cfg.r_px2)
+            .clamp(self.cfg.r_px2, self.cfg.lost_var_px2);
         for f in 0..5 {
             let (m, t) = (pixels[1 + f], pixels[6 + f]);
-            self.tip_len_px[f] = (m[0] - t[0]).hypot(m[1] - t[1]);
+            self.tip_dir_px[f] = [t[0] - m[0], t[1] - m[1]];
         }
         self.particles = vec![
             Particle {
@@ -255,12 +312,25 @@ impl Tracker {
         }
         match cfg.kind {
             TrackerKind::Rbmcda => {
-                let reach = self.tip_len_px.map(|l| (cfg.tip_reach * l).max(10.0));
+                let reach = self
+                    .tip_dir_px
+                    .map(|d| (cfg.tip_reach * d[0].hypot(d[1])).max(10.0));
+                let palm_var = self.palm_coast_var;
                 for p in &mut self.particles {
+                    let before = p.mean;
                     match cfg.assoc {
                         Assoc::Sample => update_particle(p, blobs, &cfg, &reach, &mut self.rng),
                         Assoc::Map => update_particle_map(p, blobs, &cfg, &reach),
                     }
+                    reacquire_tips(p, blobs, &cfg, &self.tip_dir_px, &reach);
+                    coast_with_palm(p, &before, palm_var);
+                    for j in 6..MARKERS {
+                        if p.taken[j].is_none() {
+                            p.var[j] = p.var[j].min(cfg.q_px2 + cfg.r_px2);
+                        }
+                    }
+                    let missed = p.taken.iter().filter(|t| t.is_none()).count();
+                    p.log_w += missed as f64 * (1.0 - cfg.detection_prob).ln();
                 }
                 self.normalise_and_resample();
             }
@@ -287,7 +357,9 @@ impl Tracker {
         std::array::from_fn(|j| MarkerTrack {
             state: if best.taken[j].is_some() {
                 MarkerState::Tracked
-            } else if best.var[j] >= cfg.lost_var_px2 {
+            } else if best.var[j] >= cfg.lost_var_px2
+                || f64::from(best.missed[j]) * cfg.q_px2 + cfg.r_px2 >= cfg.lost_var_px2
+            {
                 MarkerState::Lost
             } else if best.missed[j] >= cfg.occluded_after {
                 MarkerState::Occluded
@@ -356,8 +428,26 @@ fn kf_update(mean: &mut [f64; 2], var: &mut f64, y: [f64; 2], r: f64) {
     *var *= 1.0 - k;
 }
 
-/// The likelihood `(1 - CP) N(y; x_j, P_j + R)` of blob `b` for marker `j` (before the target
-/// prior), 0 outside the gate or out of a fingertip's reach.
+/// Whether marker `j` of particle `p` is an occluded fingertip: it is looked for along its
+/// finger ([`reacquire_tips`]), not in a gate around where it was last seen (in a fist the tip
+/// moves far while it is out of view, and a gate around its stale position would catch the
+/// neighbouring finger's tip).
+fn occluded_tip(p: &Particle, j: usize, _cfg: &TrackerConfig) -> bool {
+    is_tip(j) && j != THUMB_TIP && p.missed[j] >= 1
+}
+
+/// The thumb's tip: it leaves its finger's line in a power grasp (it crosses over the index and
+/// middle fingers), so it is gated around its last position like the palm markers.
+const THUMB_TIP: usize = 6;
+
+/// A palm marker whose measurement moved more than this from the palm's median displacement
+/// this frame took something else (a distractor in front of it), pixels.
+const PALM_SLIP_PX: f64 = 3.0;
+
+/// The likelihood `P_D / (1 - P_D) (1 - CP) N(y; x_j, P_j + R)` of blob `b` for marker `j`
+/// (before the target prior; the detection odds because every marker's missed-detection
+/// factor `1 - P_D` is applied once per frame), 0 outside the gate, out of a fingertip's reach
+/// or for an occluded fingertip.
 fn marker_likelihood(
     p: &Particle,
     j: usize,
@@ -365,6 +455,9 @@ fn marker_likelihood(
     cfg: &TrackerConfig,
     reach: &[f64; 5],
 ) -> f64 {
+    if occluded_tip(p, j, cfg) {
+        return 0.0;
+    }
     let s = p.var[j] + cfg.r_px2;
     let d2 = ((b.u - p.mean[j][0]).powi(2) + (b.v - p.mean[j][1]).powi(2)) / s;
     if d2 >= cfg.gate_d2 {
@@ -376,7 +469,123 @@ fn marker_likelihood(
             return 0.0;
         }
     }
-    (1.0 - cfg.clutter_prior) * (-0.5 * d2).exp() / (std::f64::consts::TAU * s)
+    let odds = cfg.detection_prob / (1.0 - cfg.detection_prob);
+    odds * (1.0 - cfg.clutter_prior) * (-0.5 * d2).exp() / (std::f64::consts::TAU * s)
+}
+
+/// The palm markers: the wrist and the five MCPs (a rigid set).
+const PALM: usize = 6;
+
+/// A palm marker without a measurement moves with the palm: by the mean displacement of the
+/// palm markers measured this frame, its variance held at `cap`, so that its gate cannot reach
+/// a neighbour's measurement (a distractor crossing the knuckle row hides one or two of them
+/// for a few frames). Without any palm marker measured, it coasts as the random walk.
+fn coast_with_palm(p: &mut Particle, before: &[[f64; 2]; MARKERS], cap: f64) {
+    let moved: Vec<usize> = (0..PALM).filter(|&j| p.taken[j].is_some()).collect();
+    if moved.is_empty() {
+        return;
+    }
+    let median = |c: usize| {
+        let mut d: Vec<f64> = moved.iter().map(|&j| p.mean[j][c] - before[j][c]).collect();
+        d.sort_by(f64::total_cmp);
+        let n = d.len();
+        if n % 2 == 1 {
+            d[n / 2]
+        } else {
+            0.5 * (d[n / 2 - 1] + d[n / 2])
+        }
+    };
+    let shift = [median(0), median(1)];
+    // With three or more measured, one that slipped away from the others is not believed.
+    if moved.len() >= 3 {
+        for &j in &moved {
+            let dx = p.mean[j][0] - before[j][0] - shift[0];
+            let dy = p.mean[j][1] - before[j][1] - shift[1];
+            if dx.hypot(dy) > PALM_SLIP_PX {
+                p.taken[j] = None;
+            }
+        }
+    }
+    for j in 0..PALM {
+        if p.taken[j].is_none() {
+            p.mean[j] = [before[j][0] + shift[0], before[j][1] + shift[1]];
+            p.var[j] = p.var[j].min(cap);
+        }
+    }
+}
+
+/// The distance of `y` from the segment from `a` along `d` (`a + t d`, `t` in `[0, reach]`).
+fn segment_distance(y: [f64; 2], a: [f64; 2], d: [f64; 2], reach: f64) -> f64 {
+    let dd = d[0] * d[0] + d[1] * d[1];
+    let t = if dd > 0.0 {
+        (((y[0] - a[0]) * d[0] + (y[1] - a[1]) * d[1]) / dd).clamp(0.0, reach)
+    } else {
+        0.0
+    };
+    (y[0] - a[0] - t * d[0]).hypot(y[1] - a[1] - t * d[1])
+}
+
+/// Re-acquisition of the occluded fingertips of one particle: every measurement no marker took
+/// is scored against each finger's line (its MCP's filtered position and the calibrated
+/// MCP-to-tip direction, up to the reach); it goes to the occluded tip of the nearest line when
+/// that is within [`TrackerConfig::reacquire_px`], within reach of the MCP and at most half the
+/// distance to any other finger's line, nearest pairs first. The tip restarts there with the
+/// variance of one frame's process noise; the particle's weight takes the measurement's
+/// likelihood against clutter as a uniform density over the reach disc.
+fn reacquire_tips(
+    p: &mut Particle,
+    blobs: &[Blob],
+    cfg: &TrackerConfig,
+    dirs: &[[f64; 2]; 5],
+    reach: &[f64; 5],
+) {
+    if !(6..MARKERS).any(|j| occluded_tip(p, j, cfg) && p.taken[j].is_none()) {
+        return;
+    }
+    let mut used = vec![false; blobs.len()];
+    for m in p.taken.iter().flatten() {
+        used[*m] = true;
+    }
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+    for (m, b) in blobs.iter().enumerate() {
+        if used[m] {
+            continue;
+        }
+        let y = [b.u, b.v];
+        let d: [f64; 5] =
+            std::array::from_fn(|f| segment_distance(y, p.mean[1 + f], dirs[f], cfg.tip_reach));
+        let Some(f) = (0..5).min_by(|&a, &b| d[a].total_cmp(&d[b])) else {
+            continue;
+        };
+        let j = 6 + f;
+        let base = p.mean[1 + f];
+        let second = (0..5)
+            .filter(|&g| g != f)
+            .map(|g| d[g])
+            .fold(f64::INFINITY, f64::min);
+        if occluded_tip(p, j, cfg)
+            && p.taken[j].is_none()
+            && d[f] <= cfg.reacquire_px
+            && 2.0 * d[f] <= second
+            && (y[0] - base[0]).hypot(y[1] - base[1]) <= reach[f]
+        {
+            pairs.push((d[f], m, j));
+        }
+    }
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (_, m, j) in pairs {
+        if used[m] || p.taken[j].is_some() {
+            continue;
+        }
+        used[m] = true;
+        p.taken[j] = Some(m);
+        p.mean[j] = [blobs[m].u, blobs[m].v];
+        p.var[j] = cfg.q_px2;
+        let area = std::f64::consts::PI * reach[j - 6] * reach[j - 6];
+        let odds = cfg.detection_prob / (1.0 - cfg.detection_prob);
+        let l = odds * (1.0 - cfg.clutter_prior) / (MARKERS as f64 * area);
+        p.log_w += (l / (cfg.clutter_prior * cfg.clutter_density)).ln();
+    }
 }
 
 /// The most likely hypothesis: every gated (measurement, marker) pair by likelihood, best

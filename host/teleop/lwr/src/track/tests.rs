@@ -160,6 +160,16 @@ fn nothing_before_initialisation_and_bad_configs_are_refused() {
         .validate()
         .is_err()
     );
+    for detection_prob in [0.0, 1.0, f64::NAN] {
+        assert!(
+            TrackerConfig {
+                detection_prob,
+                ..TrackerConfig::default()
+            }
+            .validate()
+            .is_err()
+        );
+    }
     assert!(
         TrackerConfig {
             q_px2: f64::NAN,
@@ -225,4 +235,46 @@ proptest! {
         prop_assert!((m[0] - mean[0]).abs() < 1e-9 && (m[1] - mean[1]).abs() < 1e-9);
         prop_assert!((pn[(0, 0)] - var).abs() < 1e-9 && pn[(0, 1)].abs() < 1e-12);
     }
+}
+
+#[test]
+fn hidden_knuckles_move_with_the_palm_and_never_take_a_neighbours_measurement() {
+    // Two neighbouring MCPs hidden for eight frames while the hand moves sideways: a random
+    // walk's gate would cover the next knuckle (25 px away) by then.
+    let mut t = tracker(TrackerKind::Rbmcda);
+    let mut rng = Rng::new(9);
+    for k in 0..40 {
+        let dx = 1.5 * k as f64;
+        let pos = start().map(|p| [p[0] + dx, p[1]]);
+        let hidden: &[usize] = if (10..18).contains(&k) { &[2, 3] } else { &[] };
+        let tracks = t.step(&measure(&pos, hidden, &[[600.0, 20.0]], &mut rng));
+        assert_eq!(wrong(&tracks, &pos), 0, "frame {k}: {tracks:?}");
+        if (10..18).contains(&k) {
+            assert_eq!(tracks[2].measurement, None);
+            assert_eq!(tracks[4].state, MarkerState::Tracked);
+        }
+    }
+}
+
+#[test]
+fn an_occluded_tip_is_reacquired_along_its_own_finger_not_at_a_neighbours_tip() {
+    // The index and middle tips go out of view; the index comes back half flexed (along its
+    // finger's line, far from where it vanished); the middle stays hidden, and a blob between
+    // two fingers' lines is taken by neither.
+    let mut t = tracker(TrackerKind::Rbmcda);
+    let mut rng = Rng::new(3);
+    let pos = start();
+    for _ in 0..10 {
+        t.step(&measure(&pos, &[7, 8], &[], &mut rng));
+    }
+    let mut back = pos;
+    back[7] = [
+        pos[2][0] + 0.5 * (pos[7][0] - pos[2][0]),
+        pos[2][1] + 0.5 * (pos[7][1] - pos[2][1]),
+    ];
+    let between = [0.5 * (back[7][0] + pos[3][0]), pos[3][1] - 45.0];
+    let tracks = t.step(&measure(&back, &[8], &[between], &mut rng));
+    assert_eq!(tracks[7].state, MarkerState::Tracked);
+    assert!((tracks[7].pixel[0] - back[7][0]).hypot(tracks[7].pixel[1] - back[7][1]) < 3.0);
+    assert_ne!(tracks[8].state, MarkerState::Tracked);
 }

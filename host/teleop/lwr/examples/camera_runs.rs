@@ -1,0 +1,147 @@
+//! The camera side over whole seeded runs (`docs/teleop/lwr.md` section 8): per run the 3-D
+//! error summary and the identity switches, per marker where the error comes from, and the
+//! per-frame time of `CameraSide::process` (detection + tracking + lifting + features) as
+//! p50/p99 over the run, for a particle count.
+//!
+//! `cargo run --release -p inhand-teleop-lwr --example camera_runs -- [particles] [nn] [detail]
+//! [power|pinch|tripod]...`
+
+use std::time::Instant;
+
+use inhand_teleop::operator::Profile;
+use inhand_teleop_lwr::camera::{CameraConfig, CameraSide, MARKER_NAMES, MARKERS};
+use inhand_teleop_lwr::eval::{Scored, evaluate, mean_sd, quantile};
+use inhand_teleop_lwr::recording::Reference;
+use inhand_teleop_lwr::scene::{FPS, GT_HZ, Scenario, Scene, SceneConfig};
+use inhand_teleop_lwr::track::TrackerKind;
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let particles = args
+        .first()
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(100usize);
+    let nn = args.iter().any(|a| a == "nn");
+    let detail = args.iter().any(|a| a == "detail");
+    let mut cfg = CameraConfig::default();
+    cfg.tracker.particles = particles;
+    if nn {
+        cfg.tracker.kind = TrackerKind::NearestNeighbour;
+    }
+    println!(
+        "{} particles={particles}",
+        if nn { "nearest_neighbour" } else { "rbmcda" }
+    );
+    let mut all_times = Vec::new();
+    let only: Vec<Scenario> = args.iter().filter_map(|a| Scenario::parse(a)).collect();
+    for scenario in Scenario::ALL {
+        if !only.is_empty() && !only.contains(&scenario) {
+            continue;
+        }
+        let (mut under, mut sw, mut p99s, mut maxs, mut wmax) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for seed in 1..=3u64 {
+            let scene = Scene::new(SceneConfig {
+                scenario,
+                clutter: 5,
+                seed,
+                profile: Profile::builtin("adult_m").unwrap(),
+            })
+            .unwrap();
+            let n = scene.frames();
+            let samples = (f64::from(n) / FPS * GT_HZ).ceil() as u32 + 1;
+            let reference = Reference::new((0..samples).map(|i| scene.reference(i)).collect());
+            let mut camera = CameraSide::new(cfg.clone(), *scene.intrinsics()).unwrap();
+            let mut scored = Vec::with_capacity(n as usize);
+            let mut times = Vec::with_capacity(n as usize);
+            for k in 0..n {
+                let (frame, visible) = scene.frame(k);
+                let truth_m = reference.at(frame.t_s).unwrap();
+                let t0 = Instant::now();
+                let out = camera.process(&frame).unwrap();
+                times.push(t0.elapsed().as_secs_f64() * 1e3);
+                scored.push(Scored {
+                    out,
+                    truth_m,
+                    visible,
+                });
+            }
+            let e = evaluate(&scored, scene.intrinsics());
+            let m = &e.markers;
+            let wrist_max = e.errors.iter().filter_map(|r| r[0]).fold(0.0f64, f64::max);
+            let flex_end = scored.last().and_then(|s| s.out.flex).map(|f| f.code());
+            let mut ts = times.clone();
+            ts.sort_by(f64::total_cmp);
+            println!(
+                "{:6} seed {seed}: under_5mm {:.4} mean {:.2} p99 {:.2} max {:.2} tip {:.2} mcp {:.2} wrist_max {:.2} missing {}/{} switches {} mislabelled {} | ms p50 {:.2} p99 {:.2} | flex at end {:?}",
+                scenario.name(),
+                m.under_5mm,
+                m.mean_mm,
+                m.p99_mm,
+                m.max_mm,
+                m.tip_mean_mm,
+                m.mcp_mean_mm,
+                wrist_max,
+                m.missing,
+                m.visible,
+                m.id_switches,
+                e.mot.mislabelled,
+                quantile(&ts, 0.5),
+                quantile(&ts, 0.99),
+                flex_end
+            );
+            if detail {
+                for j in 0..MARKERS {
+                    let errs: Vec<(usize, f64)> = e
+                        .errors
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(k, r)| r[j].map(|x| (k, x)))
+                        .collect();
+                    let vis = scored.iter().filter(|s| s.visible[j]).count();
+                    let bad: Vec<usize> = errs.iter().filter(|x| x.1 >= 5.0).map(|x| x.0).collect();
+                    let miss: Vec<usize> = scored
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, s)| s.visible[j] && s.out.markers[j].position_m.is_none())
+                        .map(|(k, _)| k)
+                        .collect();
+                    println!(
+                        "  {:11} visible {vis:4} bad {:4} missing {:4} first bad {:?} first missing {:?}",
+                        MARKER_NAMES[j],
+                        bad.len(),
+                        miss.len(),
+                        &bad[..bad.len().min(12)],
+                        &miss[..miss.len().min(12)]
+                    );
+                }
+            }
+            under.push(m.under_5mm * 100.0);
+            sw.push(m.id_switches as f64);
+            p99s.push(m.p99_mm);
+            maxs.push(m.max_mm);
+            wmax.push(wrist_max);
+            all_times.extend(times);
+        }
+        let f = |v: &[f64]| {
+            let (m, s) = mean_sd(v);
+            format!("{m:.2} +- {s:.2}")
+        };
+        println!(
+            "{:6} mean+-SD: under_5mm % {} | p99 {} | max {} | wrist max {} | switches {}",
+            scenario.name(),
+            f(&under),
+            f(&p99s),
+            f(&maxs),
+            f(&wmax),
+            f(&sw)
+        );
+    }
+    all_times.sort_by(f64::total_cmp);
+    println!(
+        "process() per frame over all runs: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms",
+        quantile(&all_times, 0.5),
+        quantile(&all_times, 0.99),
+        all_times.last().copied().unwrap_or(0.0)
+    );
+}
