@@ -480,6 +480,7 @@ const PALM: usize = 6;
 /// palm markers measured this frame, its variance held at `cap`, so that its gate cannot reach
 /// a neighbour's measurement (a distractor crossing the knuckle row hides one or two of them
 /// for a few frames). Without any palm marker measured, it coasts as the random walk.
+#[allow(clippy::needless_range_loop)] // taken, mean, var and before, per palm marker
 fn coast_with_palm(p: &mut Particle, before: &[[f64; 2]; MARKERS], cap: f64) {
     let moved: Vec<usize> = (0..PALM).filter(|&j| p.taken[j].is_some()).collect();
     if moved.is_empty() {
