@@ -153,6 +153,9 @@ pub struct TrainConfig {
     pub per_epoch: usize,
     pub batch: usize,
     pub learning_rate: f64,
+    /// The learning rate of the last epoch: a cosine from `learning_rate` down to this over
+    /// the epochs (equal to `learning_rate`: constant, Keras's default).
+    pub final_learning_rate: f64,
     /// Fraction of the source images trained on.
     pub train_fraction: f64,
     /// Validation images per split evaluated after each epoch.
@@ -167,6 +170,7 @@ impl Default for TrainConfig {
             per_epoch: 1024,
             batch: 32,
             learning_rate: 1e-3,
+            final_learning_rate: 1e-3,
             train_fraction: 0.7,
             val_images: 300,
             seed: 1,
@@ -200,6 +204,16 @@ impl TrainConfig {
                 "must be finite and > 0",
             );
         }
+        if !(self.final_learning_rate.is_finite()
+            && self.final_learning_rate > 0.0
+            && self.final_learning_rate <= self.learning_rate)
+        {
+            return bad(
+                "final_learning_rate",
+                self.final_learning_rate.to_string(),
+                "must be finite, > 0 and at most learning_rate",
+            );
+        }
         if !(0.05..=0.95).contains(&self.train_fraction) {
             return bad(
                 "train_fraction",
@@ -212,12 +226,22 @@ impl TrainConfig {
         }
         Ok(())
     }
+
+    /// The learning rate of `epoch` (1-based): cosine from `learning_rate` at the first epoch
+    /// to `final_learning_rate` at the last.
+    pub fn learning_rate_at(&self, epoch: usize) -> f64 {
+        let span = self.epochs.saturating_sub(1).max(1) as f64;
+        let done = (epoch.saturating_sub(1) as f64 / span).min(1.0);
+        let cos = 0.5 * (1.0 + (std::f64::consts::PI * done).cos());
+        self.final_learning_rate + (self.learning_rate - self.final_learning_rate) * cos
+    }
 }
 
 /// One epoch's log.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Epoch {
     pub epoch: usize,
+    pub learning_rate: f64,
     /// Mean MSE of the epoch's batches (canvas-normalised targets).
     pub train_loss: f64,
     /// Validation MAE in 400x300 pixels: fresh augmentations of training sources (the paper's
@@ -380,6 +404,7 @@ pub fn train(
     let mut epochs = Vec::new();
     for epoch in 1..=config.epochs {
         let t0 = Instant::now();
+        let lr = config.learning_rate_at(epoch);
         let draw: Vec<usize> = (0..config.per_epoch)
             .map(|_| train_idx[rng.below(train_idx.len())])
             .collect();
@@ -392,12 +417,13 @@ pub fn train(
                 return Err(TrainError::Diverged { epoch, loss: value });
             }
             let grads = GradientsParams::from_grads(loss.backward(), &model);
-            model = optimizer.step(config.learning_rate, model, grads);
+            model = optimizer.step(lr, model, grads);
             sum += f64::from(value);
             steps += 1;
         }
         let e = Epoch {
             epoch,
+            learning_rate: lr,
             train_loss: sum / steps.max(1) as f64,
             val_mae_paper_px: mae_burn(&model, &paper, &device),
             val_mae_source_px: mae_burn(&model, &source, &device),
@@ -478,7 +504,32 @@ mod tests {
         assert!(last < first, "{first} -> {last}");
         assert_eq!(t.report.parameters, 48_108);
         assert!(t.report.final_mae_source_px.is_finite());
-        let bad = TrainConfig { epochs: 0, ..cfg };
+        let bad = TrainConfig {
+            epochs: 0,
+            ..cfg.clone()
+        };
         assert!(train(&data, &bad, &mut |_| ()).is_err());
+        let rising = TrainConfig {
+            final_learning_rate: 2e-3,
+            ..cfg
+        };
+        assert!(train(&data, &rising, &mut |_| ()).is_err());
+    }
+
+    #[test]
+    fn the_cosine_schedule_runs_from_the_first_rate_to_the_last() {
+        let cfg = TrainConfig {
+            epochs: 5,
+            learning_rate: 1e-3,
+            final_learning_rate: 1e-4,
+            ..TrainConfig::default()
+        };
+        assert!((cfg.learning_rate_at(1) - 1e-3).abs() < 1e-12);
+        assert!((cfg.learning_rate_at(3) - 5.5e-4).abs() < 1e-12);
+        assert!((cfg.learning_rate_at(5) - 1e-4).abs() < 1e-12);
+        let rates: Vec<f64> = (1..=5).map(|e| cfg.learning_rate_at(e)).collect();
+        assert!(rates.windows(2).all(|w| w[1] < w[0]), "{rates:?}");
+        let constant = TrainConfig::default();
+        assert!((1..=30).all(|e| constant.learning_rate_at(e) == 1e-3));
     }
 }
