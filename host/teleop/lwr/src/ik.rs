@@ -455,20 +455,7 @@ impl LwrIk {
         reference: &[f64; 7],
     ) -> Result<Vec<([f64; 7], Branch)>, IkError> {
         let g = &self.geometry;
-        let v = w - Vector3::new(0.0, 0.0, g.d_bs);
-        let n2 = v.norm_squared();
-        let n = n2.sqrt();
-        // Rounding may put a stretched or folded arm's wrist an ulp outside the shell.
-        if n > g.max_reach() + REACH_TOLERANCE_M || n < g.min_reach() - REACH_TOLERANCE_M {
-            return Err(IkError::Unreachable {
-                distance_m: n,
-                min_m: g.min_reach(),
-                max_m: g.max_reach(),
-            });
-        }
-        let c4 =
-            ((n2 - g.d_se * g.d_se - g.d_ew * g.d_ew) / (2.0 * g.d_se * g.d_ew)).clamp(-1.0, 1.0);
-        let q4_abs = c4.acos();
+        let (v, q4_abs) = self.elbow(w)?;
         let horizontal = v.x.hypot(v.y);
         let h = std::f64::consts::FRAC_PI_2;
         let mut out = Vec::with_capacity(8);
@@ -501,18 +488,14 @@ impl LwrIk {
         Ok(out)
     }
 
-    /// The elbow angle for the wrist centre `w` and the shoulder angles of the reference
-    /// plane (q3 = 0, the shoulder pointing at W) for the elbow's sign; refuses W out of reach.
-    fn reference_plane(
-        &self,
-        w: &Vector3<f64>,
-        elbow_positive: bool,
-        q1_free: f64,
-    ) -> Result<(f64, f64, f64), IkError> {
+    /// The shoulder-to-wrist vector of the wrist centre `w` and the elbow's unsigned angle
+    /// |q4| (law of cosines in the shoulder-elbow-wrist triangle); refuses W out of reach.
+    fn elbow(&self, w: &Vector3<f64>) -> Result<(Vector3<f64>, f64), IkError> {
         let g = &self.geometry;
         let v = w - Vector3::new(0.0, 0.0, g.d_bs);
         let n2 = v.norm_squared();
         let n = n2.sqrt();
+        // Rounding may put a stretched or folded arm's wrist an ulp outside the shell.
         if n > g.max_reach() + REACH_TOLERANCE_M || n < g.min_reach() - REACH_TOLERANCE_M {
             return Err(IkError::Unreachable {
                 distance_m: n,
@@ -522,11 +505,20 @@ impl LwrIk {
         }
         let c4 =
             ((n2 - g.d_se * g.d_se - g.d_ew * g.d_ew) / (2.0 * g.d_se * g.d_ew)).clamp(-1.0, 1.0);
-        let q4 = if elbow_positive {
-            c4.acos()
-        } else {
-            -c4.acos()
-        };
+        Ok((v, c4.acos()))
+    }
+
+    /// The elbow angle for the wrist centre `w` and the shoulder angles of the reference
+    /// plane (q3 = 0, the shoulder pointing at W) for the elbow's sign; refuses W out of reach.
+    fn reference_plane(
+        &self,
+        w: &Vector3<f64>,
+        elbow_positive: bool,
+        q1_free: f64,
+    ) -> Result<(f64, f64, f64), IkError> {
+        let g = &self.geometry;
+        let (v, q4_abs) = self.elbow(w)?;
+        let q4 = if elbow_positive { q4_abs } else { -q4_abs };
         let horizontal = v.x.hypot(v.y);
         let q1 = if horizontal <= EXACT_SINGULAR {
             q1_free

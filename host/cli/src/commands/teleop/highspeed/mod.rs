@@ -12,6 +12,7 @@ pub mod train;
 pub mod tree;
 
 use anyhow::Result;
+use inhand_teleop_highspeed::track::Mode;
 
 /// `inhand teleop highspeed ...`.
 #[derive(clap::Subcommand)]
@@ -48,5 +49,15 @@ pub fn run(c: HighspeedCommand) -> Result<()> {
         HighspeedCommand::Step(a) => step::run(a),
         HighspeedCommand::Latency(a) => latency::run(a),
         HighspeedCommand::Run(a) => run::run(a),
+    }
+}
+
+/// `--mode`: the tracking mode of Algorithm 1 (`low-latency`) or Algorithm A1 with its default
+/// timeout (`high-accuracy`).
+pub(crate) fn parse_mode(s: &str) -> Result<Mode, String> {
+    match s {
+        "low-latency" => Ok(Mode::LowLatency),
+        "high-accuracy" => Ok(Mode::high_accuracy()),
+        _ => Err(format!("unknown mode {s:?} (low-latency, high-accuracy)")),
     }
 }

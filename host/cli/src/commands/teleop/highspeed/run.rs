@@ -34,7 +34,7 @@ pub struct Args {
     pub sequence: Sequence,
     /// low-latency or high-accuracy (T = 10, timeout 3T). Default: high-accuracy for power
     /// and precision (as the paper ran Exp. 1-B), low-latency for open-close and --live.
-    #[arg(long, value_parser = parse_mode)]
+    #[arg(long, value_parser = super::parse_mode)]
     pub mode: Option<Mode>,
     /// trained (weights/highspeed_cnn.safetensors) or oracle (truth + smooth bias + noise).
     #[arg(long, default_value = "trained", value_parser = ["trained", "oracle"])]
@@ -72,14 +72,6 @@ pub struct Args {
     /// `NAME_fig14.EXT` and `NAME_fig15.EXT`. SVG or PNG.
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
-}
-
-fn parse_mode(s: &str) -> Result<Mode, String> {
-    match s {
-        "low-latency" => Ok(Mode::LowLatency),
-        "high-accuracy" => Ok(Mode::high_accuracy()),
-        _ => Err(format!("unknown mode {s:?} (low-latency, high-accuracy)")),
-    }
 }
 
 #[derive(Serialize)]

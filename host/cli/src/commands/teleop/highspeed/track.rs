@@ -27,7 +27,7 @@ pub const PAPER_AVERAGE: [f64; 2] = [1.06, 1.27];
 #[derive(clap::Args)]
 pub struct Args {
     /// low-latency (Algorithm 1) or high-accuracy (Algorithm A1, T = 10, timeout 3T).
-    #[arg(long, default_value = "low-latency", value_parser = parse_mode)]
+    #[arg(long, default_value = "low-latency", value_parser = super::parse_mode)]
     pub mode: Mode,
     /// trained (weights/highspeed_cnn.safetensors) or oracle (truth + smooth bias + noise).
     #[arg(long, default_value = "trained", value_parser = ["trained", "oracle"])]
@@ -50,14 +50,6 @@ pub struct Args {
     /// Fig. 9-like plot (x and y of the six points over the frames), SVG or PNG.
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
-}
-
-fn parse_mode(s: &str) -> Result<Mode, String> {
-    match s {
-        "low-latency" => Ok(Mode::LowLatency),
-        "high-accuracy" => Ok(Mode::high_accuracy()),
-        _ => Err(format!("unknown mode {s:?} (low-latency, high-accuracy)")),
-    }
 }
 
 fn parse_cref(s: &str) -> Result<CrefAt, String> {
