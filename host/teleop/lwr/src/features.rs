@@ -6,17 +6,27 @@
 //!
 //! Calibration takes the first frame with all eleven markers lifted and every length plausible
 //! (fingers 50-110 mm, thumb 40-90 mm); another frame is refused, with the reason, and the next
-//! one tried. A finger is flexed when `L < tau L_ext` (0.8, the thumb 0.85), extended again when
-//! `L > (tau + 0.05) L_ext` (hysteresis), and a change counts only after it held for three
-//! frames (persistence). A finger whose tip or MCP has no 3-D point this frame, or whose length
-//! exceeds 1.2 `L_ext` (a wrong association), keeps its bit: missing is never "extended". A
+//! one tried. Each digit's flexion is read from a *flexion length* against its calibrated value:
+//! for a long finger its tip-to-MCP length, as the paper says; for the thumb the distance of its
+//! tip to the middle finger's MCP marker (its *reach*, [`THUMB_REACH_BASE`]). Only the thumb's
+//! IP joint lies between its tip and MCP markers, and with both markers on the dorsal side the
+//! IP flexion of a grasp shortens that length by 2-5 % (the thumb's flexion in a grasp is the
+//! CMC and MCP opposition, which moves the tip and the MCP marker together), so the paper's
+//! length cannot show it; the reach falls to about 0.7 in every grasp and stays at 1.0 while a
+//! long finger flexes alone (*assumption*, measured on the rendered task: section 5.2).
+//!
+//! A digit is flexed when its ratio drops under `tau` (0.8, the thumb 0.85), extended again
+//! when it rises over `tau + 0.05` (hysteresis), and a change counts only after it held for
+//! three frames (persistence). A digit whose tip or base has no 3-D point this frame, or whose
+//! ratio exceeds 1.2 (a wrong association), keeps its bit: missing is never "extended". A
 //! missing length coasts at its last value: when a change was pending (the tip crossed the
 //! threshold and then turned out of view, as fingernail markers do within a few frames of the
 //! flexion), the missing frames go on counting towards the persistence, so the change completes.
 //! On the rendered task the nails turn away before the length has crossed the threshold (the
 //! PIP and DIP lead the flexion, the tip-to-MCP distance falls last), so a tip out of view for
-//! [`FlexConfig::hidden_flex_frames`] frames in a row while its MCP is seen counts as a flexion
-//! too: an extended finger of a hand facing the camera cannot hide its nail (*assumption*).
+//! [`FlexConfig::hidden_flex_frames`] frames in a row while its base is seen counts as a
+//! flexion too: an extended finger of a hand facing the camera cannot hide its nail
+//! (*assumption*).
 
 use serde::{Deserialize, Serialize};
 
@@ -125,18 +135,40 @@ pub enum CalibrationRefused {
     },
 }
 
-/// The extended finger lengths, metres, thumb first.
+/// The open hand's lengths, metres, thumb first: the tip-to-MCP lengths (checked against the
+/// plausible ranges) and the flexion lengths the bits are read from.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Calibration {
     pub extended_m: [f64; 5],
+    pub flexion_m: [f64; 5],
+}
+
+/// The marker the thumb's flexion length is measured to: the middle finger's MCP, which the
+/// thumb's tip approaches in every grasp (it lies over the middle phalanges in a fist).
+pub const THUMB_REACH_BASE: usize = 3;
+
+/// The marker each digit's flexion length is measured from its tip to: the thumb's
+/// [`THUMB_REACH_BASE`], a long finger's own MCP.
+pub fn flexion_base(finger: usize) -> usize {
+    if finger == 0 {
+        THUMB_REACH_BASE
+    } else {
+        1 + finger
+    }
+}
+
+fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
 /// The finger lengths of one frame (tip to MCP, metres), where both points exist.
 pub fn lengths(points: &[Option<[f64; 3]>; MARKERS]) -> [Option<f64>; 5] {
-    std::array::from_fn(|f| {
-        let (m, t) = (points[1 + f]?, points[6 + f]?);
-        Some(((m[0] - t[0]).powi(2) + (m[1] - t[1]).powi(2) + (m[2] - t[2]).powi(2)).sqrt())
-    })
+    std::array::from_fn(|f| Some(distance(points[1 + f]?, points[6 + f]?)))
+}
+
+/// The flexion lengths of one frame (tip to [`flexion_base`], metres), where both points exist.
+pub fn flexion_lengths(points: &[Option<[f64; 3]>; MARKERS]) -> [Option<f64>; 5] {
+    std::array::from_fn(|f| Some(distance(points[flexion_base(f)]?, points[6 + f]?)))
 }
 
 /// The features: calibration, then flexion bits with hysteresis and persistence.
@@ -193,7 +225,11 @@ impl FlexFeatures {
             }
             ext[f.index()] = mm / 1000.0;
         }
-        let c = Calibration { extended_m: ext };
+        let flex = flexion_lengths(points);
+        let c = Calibration {
+            extended_m: ext,
+            flexion_m: flex.map(|x| x.unwrap_or(0.0)),
+        };
         self.calibration = Some(c);
         self.bits = [false; 5];
         self.pending = [(false, 0); 5];
@@ -205,14 +241,14 @@ impl FlexFeatures {
     #[allow(clippy::needless_range_loop)] // lengths, calibration, bits and pending, per finger
     pub fn update(&mut self, points: &[Option<[f64; 3]>; MARKERS]) -> Option<FlexBits> {
         let cal = self.calibration?;
-        let l = lengths(points);
+        let l = flexion_lengths(points);
         for f in 0..5 {
-            self.hidden[f] = if points[6 + f].is_none() && points[1 + f].is_some() {
+            self.hidden[f] = if points[6 + f].is_none() && points[flexion_base(f)].is_some() {
                 self.hidden[f].saturating_add(1)
             } else {
                 0
             };
-            let want = match l[f].map(|len| len / cal.extended_m[f]) {
+            let want = match l[f].map(|len| len / cal.flexion_m[f]) {
                 Some(ratio) if ratio <= self.cfg.max_stretch => {
                     let tau = if f == 0 {
                         self.cfg.tau_thumb
@@ -381,6 +417,59 @@ mod tests {
         away[7] = None;
         assert_eq!(f.update(&away).unwrap().code(), "01000");
         assert_eq!(f.update(&away).unwrap().code(), "00000");
+    }
+
+    /// The reference markers of the rendered task (the truth-marker source) through the
+    /// features: the quadrant code shows the index alone, every grasp its own code (the thumb's
+    /// reach falls under its threshold, its tip-to-MCP length would not), the release opens.
+    #[test]
+    fn the_reference_markers_give_each_scenarios_codes() {
+        use crate::scene::{Scenario, Scene, SceneConfig};
+        for scenario in Scenario::ALL {
+            let scene = Scene::new(SceneConfig {
+                scenario,
+                clutter: 0,
+                seed: 4,
+                profile: inhand_teleop::operator::Profile::builtin("adult_m").unwrap(),
+            })
+            .unwrap();
+            let mut f = features();
+            let mut codes = Vec::new();
+            for k in 0..scene.frames() {
+                let (_, markers) = scene.reference(2 * k);
+                let points = markers.map(Some);
+                if k == 0 {
+                    f.calibrate(&points).unwrap();
+                }
+                codes.push(f.update(&points).unwrap().code());
+            }
+            let at = |t_s: f64| codes[(t_s * crate::scene::FPS) as usize].as_str();
+            let grasp = match scenario {
+                Scenario::Power => "11111",
+                Scenario::Pinch => "11000",
+                Scenario::Tripod => "11100",
+            };
+            assert_eq!(at(2.0), "00000", "{scenario:?}");
+            assert_eq!(at(5.0), "01000", "{scenario:?}");
+            assert_eq!(at(8.0), "00000", "{scenario:?}");
+            for t in [17.0, 18.0, 19.5] {
+                assert_eq!(at(t), grasp, "{scenario:?} at {t} s");
+            }
+            assert_eq!(codes.last().unwrap(), "00000", "{scenario:?}");
+            // The thumb's bit is never set outside the grasp (15-20.6 s plus the onsets).
+            let outside = codes
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| !(450..=630).contains(k))
+                .filter(|(_, c)| c.starts_with('1'))
+                .count();
+            assert_eq!(outside, 0, "{scenario:?}");
+            // The paper's own length for the thumb hardly moves: it never crosses 0.85.
+            let (_, open) = scene.reference(0);
+            let (_, held) = scene.reference(2 * 540);
+            let l = |m: [[f64; 3]; MARKERS]| lengths(&m.map(Some))[0].unwrap();
+            assert!(l(held) / l(open) > 0.9, "{scenario:?}");
+        }
     }
 
     #[test]
