@@ -42,3 +42,18 @@ pub fn run(c: LwrCommand) -> Result<()> {
         LwrCommand::Eval(a) => vision::eval(a),
     }
 }
+
+/// `--faults P` on the T2CMD link: loss, duplication, reordering (held up to 50 ms) and delay (up
+/// to 30 ms) each with probability `p`, no corruption, drawn from `seed`.
+fn t2_faults(seed: u64, p: f32) -> inhand_teleop::transport::fault::FaultSpec {
+    inhand_teleop::transport::fault::FaultSpec {
+        seed,
+        loss: p,
+        duplicate: p,
+        reorder: p,
+        reorder_hold_max_us: 50_000,
+        delay: p,
+        delay_max_us: 30_000,
+        corrupt: 0.0,
+    }
+}

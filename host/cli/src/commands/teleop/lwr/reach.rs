@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use inhand_plot::series::{Panel, Series, TimeSeries};
-use inhand_teleop::transport::fault::{FaultConfig, FaultSpec, FaultyLink};
+use inhand_teleop::transport::fault::{FaultConfig, FaultyLink};
 use inhand_teleop::transport::udp::{DatagramLimit, UdpSender};
 use inhand_teleop_lwr::robot_pc::{RobotPcConfig, ScriptedRun, run_scripted};
 use inhand_teleop_lwr::t2cmd::T2CMD_LEN;
@@ -59,16 +59,7 @@ pub fn run(a: Args) -> Result<()> {
         "--faults {}: must be in [0, 0.5]",
         a.faults
     );
-    let spec = FaultSpec {
-        seed: a.seed,
-        loss: a.faults,
-        duplicate: a.faults,
-        reorder: a.faults,
-        reorder_hold_max_us: 50_000,
-        delay: a.faults,
-        delay_max_us: 30_000,
-        corrupt: 0.0,
-    };
+    let spec = super::t2_faults(a.seed, a.faults);
     let faults = FaultConfig::new(spec)?;
     let r: ScriptedRun = run_scripted(
         a.grasp.into(),

@@ -10,7 +10,6 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use inhand_plot::series::{Panel, Series, TimeSeries};
 use inhand_teleop::operator::Profile;
-use inhand_teleop::transport::fault::FaultSpec;
 use inhand_teleop_lwr::camera::{MARKER_NAMES, MARKERS};
 use inhand_teleop_lwr::pipeline::{MarkerSource, Pipeline, PipelineConfig, RunReport};
 use inhand_teleop_lwr::scene::{Scenario, SceneConfig};
@@ -75,16 +74,7 @@ pub fn run(a: Args) -> Result<()> {
     } else {
         MarkerSource::Camera
     };
-    c.faults.t2 = FaultSpec {
-        seed: a.seed,
-        loss: a.faults,
-        duplicate: a.faults,
-        reorder: a.faults,
-        reorder_hold_max_us: 50_000,
-        delay: a.faults,
-        delay_max_us: 30_000,
-        corrupt: 0.0,
-    };
+    c.faults.t2 = super::t2_faults(a.seed, a.faults);
     let r = Pipeline::new(c)?.run()?;
     if let Some(p) = &a.plot {
         plot(&r, p).with_context(|| format!("--plot {}", p.display()))?;
