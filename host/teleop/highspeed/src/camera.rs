@@ -231,8 +231,12 @@ const BONES: [[usize; 2]; 15] = [
     [18, 19],
     [19, 20],
 ];
-/// Normal deviates drawn once per camera; each pixel takes one through 12 random bits.
+/// Normal deviates drawn once per camera; the noise field picks one per pixel.
 const NORMAL_TABLE: usize = 4096;
+/// The offsets a frame may read the noise field from: frame k reads the field from an offset
+/// drawn from the seed and k, so two frames' noise is the same pattern shifted by a random
+/// number of pixels (rows and columns) in 0..65536.
+const NOISE_SHIFTS: usize = 1 << 16;
 
 /// A shape of one sub-exposure, in pixels.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -262,8 +266,11 @@ pub struct HighSpeedCamera {
     normals: Vec<f32>,
     /// Noise sigma per 8-bit intensity (read and shot noise together).
     sigma: [f32; 256],
-    /// The noisy value of an uncovered pixel (background only) for each noise draw.
-    dark: Vec<u8>,
+    /// The noise field: an index into `normals` per pixel of a strip of
+    /// `PIXELS + NOISE_SHIFTS` pixels; frame k reads it from its own offset.
+    field: Vec<u16>,
+    /// The field as the noisy values of uncovered pixels (background only).
+    dark_field: Vec<u8>,
     accum: Vec<f32>,
     layer: Vec<f32>,
     base: Vec<f32>,
@@ -271,6 +278,8 @@ pub struct HighSpeedCamera {
     dirty: [usize; 4],
     /// The sub-exposures' geometry of the frame being rendered (kept to avoid allocation).
     scenes: Vec<Scene>,
+    /// Per row, the columns [c0, c1) the fingers of one sub-exposure painted.
+    spans: Vec<(usize, usize)>,
 }
 
 impl HighSpeedCamera {
@@ -320,7 +329,7 @@ impl HighSpeedCamera {
             (config.read_noise.powi(2) + config.shot_gain * i as f64).sqrt() as f32
         });
         let background = config.background as f32;
-        let dark = normals
+        let dark: Vec<u8> = normals
             .iter()
             .map(|&z: &f32| {
                 let level = 0.0f32 + background;
@@ -328,6 +337,21 @@ impl HighSpeedCamera {
                 (level + sigma * z).round().clamp(0.0, 255.0) as u8
             })
             .collect();
+        let mut bits = 0u64;
+        let mut left = 0;
+        let field: Vec<u16> = (0..PIXELS + NOISE_SHIFTS)
+            .map(|_| {
+                if left == 0 {
+                    bits = rng.u64();
+                    left = 5;
+                }
+                let k = (bits & (NORMAL_TABLE as u64 - 1)) as u16;
+                bits >>= 12;
+                left -= 1;
+                k
+            })
+            .collect();
+        let dark_field = field.iter().map(|&k| dark[usize::from(k)]).collect();
         HighSpeedCamera {
             config,
             operator,
@@ -335,12 +359,14 @@ impl HighSpeedCamera {
             seed,
             normals,
             sigma,
-            dark,
+            field,
+            dark_field,
             accum: vec![0.0; PIXELS],
             layer: vec![0.0; PIXELS],
             base: vec![0.0; PIXELS],
             dirty: [0, 0, W, H],
             scenes: Vec::new(),
+            spans: Vec::new(),
         }
     }
 
@@ -455,13 +481,16 @@ impl HighSpeedCamera {
 
     /// Render frame `index` into `frame` (no allocation after the first frame); returns its
     /// truth. The reference's image ([`HighSpeedCamera::render_reference_into`]) within 1 DN
-    /// on a few pixels in ten thousand, faster: each shape is rasterised on the rows' spans
-    /// where it can cover a pixel, the capsules' rows branch-free (vectorised; the distance by
-    /// `sqrt` rather than `hypot`, a few ulp apart, which moves a pixel by about 1e-4 DN and
-    /// so flips its rounding only when it lies that close to a half), a pixel inside the palm
-    /// skips its edge distances (its coverage is 1 whatever they are), the geometry of each
-    /// sub-exposure is computed once, only the last frame's box is cleared, and a pixel nothing
-    /// covers takes its noisy value from a table of the 4096 noise draws.
+    /// on a few pixels in ten thousand, faster (`docs/teleop/highspeed.md` section 2.1): each
+    /// shape is rasterised on the rows' spans where it can cover a pixel, the capsules' rows
+    /// branch-free (vectorised; the distance by `sqrt` rather than `hypot`, a few ulp apart,
+    /// which moves a pixel by about 1e-4 DN and so flips its rounding only when it lies that
+    /// close to a half), a pixel inside the palm skips its edge distances (its coverage is 1
+    /// whatever they are), the geometry of each sub-exposure is computed once, the palm and
+    /// forearm layer is copied once per frame and each sub-exposure adds only the rows' spans
+    /// its fingers painted (`accum = base + sum w (layer - base)`, the same sum in another
+    /// order), the frame starts as a copy of the background's noisy values and only the
+    /// pixels of the hand's box are noised one by one.
     pub fn render_into(&mut self, index: u64, frame: &mut Frame) -> FrameTruth {
         frame.index = index;
         frame.t_ns = self.t_end_ns(index);
@@ -491,52 +520,72 @@ impl HighSpeedCamera {
         clear(&mut self.base, bbox);
         self.dirty = bbox;
         draw_polygon_spans(&mut self.base, &mid.palm, mid.palm_r, mid.palm_shade);
-        raster_capsule_spans(&mut self.base, &mid.forearm, |_| mid.palm_shade);
+        raster_capsule_spans(&mut self.base, &mid.forearm, |_| mid.palm_shade, &mut []);
         let [x0, y0, x1, y1] = bbox;
+        for y in y0..y1 {
+            let r = y * W;
+            self.layer[r + x0..r + x1].copy_from_slice(&self.base[r + x0..r + x1]);
+            self.accum[r + x0..r + x1].copy_from_slice(&self.base[r + x0..r + x1]);
+        }
+        let mut spans = std::mem::take(&mut self.spans);
+        spans.clear();
+        spans.resize(H, (W, 0));
         for scene in &scenes {
-            for y in y0..y1 {
-                let r = y * W;
-                self.layer[r + x0..r + x1].copy_from_slice(&self.base[r + x0..r + x1]);
-            }
             let mut order = scene.capsules;
             order.sort_unstable_by(|a, b| b.depth.total_cmp(&a.depth));
             for c in &order {
                 let r = c.r;
-                raster_capsule_spans(&mut self.layer, c, |d| {
-                    let s = (d / r).min(1.0);
-                    light * (0.6 + 0.4 * (1.0 - s * s).sqrt())
-                });
+                raster_capsule_spans(
+                    &mut self.layer,
+                    c,
+                    |d| {
+                        let s = (d / r).min(1.0);
+                        light * (0.6 + 0.4 * (1.0 - s * s).sqrt())
+                    },
+                    &mut spans,
+                );
             }
-            for y in y0..y1 {
-                let row = y * W;
-                let acc = &mut self.accum[row + x0..row + x1];
-                for (a, l) in acc.iter_mut().zip(&self.layer[row + x0..row + x1]) {
-                    *a += weight * l;
+            // Add this sub-exposure's fingers where they were painted, and put the palm layer
+            // back there for the next one.
+            for (y, span) in spans.iter_mut().enumerate() {
+                let (c0, c1) = std::mem::replace(span, (W, 0));
+                if c0 >= c1 {
+                    continue;
+                }
+                let row = y * W + c0..y * W + c1;
+                let base = &self.base[row.clone()];
+                let layer = &mut self.layer[row.clone()];
+                for ((a, l), b) in self.accum[row].iter_mut().zip(layer.iter_mut()).zip(base) {
+                    *a += weight * (*l - b);
+                    *l = *b;
                 }
             }
         }
+        self.spans = spans;
         self.scenes = scenes;
-        let mut rng = Rng::new(mix(self.seed, index ^ 0x6e01_5e00));
+        let offset = self.noise_offset(index);
+        let dark = &self.dark_field[offset..offset + PIXELS];
+        frame.pixels.copy_from_slice(dark);
+        let field = &self.field[offset..offset + PIXELS];
         let background = self.config.background as f32;
-        let mut bits = 0u64;
-        let mut left = 0;
-        for (out, &v) in frame.pixels.iter_mut().zip(&self.accum) {
-            if left == 0 {
-                bits = rng.u64();
-                left = 5;
+        for y in y0..y1 {
+            let row = y * W + x0..y * W + x1;
+            let out = &mut frame.pixels[row.clone()];
+            for ((o, &v), &k) in out.iter_mut().zip(&self.accum[row.clone()]).zip(&field[row]) {
+                if v != 0.0 {
+                    let level = v + background;
+                    let sigma = self.sigma[level.clamp(0.0, 255.0) as usize];
+                    let z = self.normals[usize::from(k)];
+                    *o = (level + sigma * z).round().clamp(0.0, 255.0) as u8;
+                }
             }
-            let k = (bits & (NORMAL_TABLE as u64 - 1)) as usize;
-            bits >>= 12;
-            left -= 1;
-            *out = if v == 0.0 {
-                self.dark[k]
-            } else {
-                let level = v + background;
-                let sigma = self.sigma[level.clamp(0.0, 255.0) as usize];
-                (level + sigma * self.normals[k]).round().clamp(0.0, 255.0) as u8
-            };
         }
         self.truth_of(index, &mid_truth, &mid)
+    }
+
+    /// Where frame `index` reads the noise field from.
+    fn noise_offset(&self, index: u64) -> usize {
+        Rng::new(mix(self.seed, index ^ 0x6e01_5e00)).below(NOISE_SHIFTS)
     }
 
     /// The plain reference renderer (`docs/teleop/highspeed.md` section 2.1): every shape
@@ -588,18 +637,11 @@ impl HighSpeedCamera {
                 }
             }
         }
-        let mut rng = Rng::new(mix(self.seed, index ^ 0x6e01_5e00));
+        let offset = self.noise_offset(index);
+        let field = &self.field[offset..offset + PIXELS];
         let background = self.config.background as f32;
-        let mut bits = 0u64;
-        let mut left = 0;
-        for (out, &v) in frame.pixels.iter_mut().zip(&self.accum) {
-            if left == 0 {
-                bits = rng.u64();
-                left = 5;
-            }
-            let z = self.normals[(bits & (NORMAL_TABLE as u64 - 1)) as usize];
-            bits >>= 12;
-            left -= 1;
+        for ((out, &v), &k) in frame.pixels.iter_mut().zip(&self.accum).zip(field) {
+            let z = self.normals[usize::from(k)];
             let level = v + background;
             let sigma = self.sigma[level.clamp(0.0, 255.0) as usize];
             *out = (level + sigma * z).round().clamp(0.0, 255.0) as u8;
@@ -771,7 +813,13 @@ fn span_columns(x_lo: f32, x_hi: f32, bx0: usize, bx1: usize) -> (usize, usize) 
 /// distance by `sqrt` of the squared offsets instead of `hypot` (each within a few ulp of the
 /// reference's), and every pixel of the span painted with its coverage (a pixel outside the
 /// shape gets coverage 0, which leaves it unchanged: `p + 0 (v - p) = p`).
-fn raster_capsule_spans(buf: &mut [f32], c: &Capsule, shade: impl Fn(f32) -> f32) {
+/// Each row's span painted is joined into `painted[y]` when `painted` has the frame's rows.
+fn raster_capsule_spans(
+    buf: &mut [f32],
+    c: &Capsule,
+    shade: impl Fn(f32) -> f32,
+    painted: &mut [(usize, usize)],
+) {
     let lo = [c.a[0].min(c.b[0]) - c.r, c.a[1].min(c.b[1]) - c.r];
     let hi = [c.a[0].max(c.b[0]) + c.r, c.a[1].max(c.b[1]) + c.r];
     let [x0, y0, x1, y1] = clip_box(lo, hi);
@@ -788,6 +836,9 @@ fn raster_capsule_spans(buf: &mut [f32], c: &Capsule, shade: impl Fn(f32) -> f32
         let (c0, c1) = span_columns(sl, sh, x0, x1);
         if c0 >= c1 {
             continue;
+        }
+        if let Some(p) = painted.get_mut(y) {
+            *p = (p.0.min(c0), p.1.max(c1));
         }
         let oy = py - c.a[1];
         let row = &mut buf[y * W + c0..y * W + c1];
@@ -1028,7 +1079,7 @@ mod tests {
         };
         let mut fast = vec![0.0; PIXELS];
         let mut plain = vec![0.0; PIXELS];
-        raster_capsule_spans(&mut fast, &c, |_| 100.0);
+        raster_capsule_spans(&mut fast, &c, |_| 100.0, &mut []);
         raster_capsule(&mut plain, &c, |_| 100.0);
         let close = |f: &[f32], p: &[f32]| f.iter().zip(p).all(|(a, b)| (a - b).abs() < 1e-3);
         assert!(close(&fast, &plain));
@@ -1047,7 +1098,7 @@ mod tests {
             };
             let mut fast = vec![0.0; PIXELS];
             let mut plain = vec![0.0; PIXELS];
-            raster_capsule_spans(&mut fast, &c, |_| 50.0);
+            raster_capsule_spans(&mut fast, &c, |_| 50.0, &mut []);
             raster_capsule(&mut plain, &c, |_| 50.0);
             assert!(close(&fast, &plain), "{a:?} {b:?}");
         }

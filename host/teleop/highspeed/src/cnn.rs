@@ -359,6 +359,7 @@ impl Cnn {
                 side,
                 &self.conv_w[s],
                 &self.conv_b[s],
+                &mut scratch.packed,
                 &mut scratch.conv,
             );
             relu_pool(&scratch.conv, FILTERS, side, &mut scratch.act);
@@ -459,6 +460,7 @@ pub struct Scratch {
     input: Vec<f32>,
     act: Vec<f32>,
     padded: Vec<f32>,
+    packed: Vec<f32>,
     conv: Vec<f32>,
 }
 
@@ -476,31 +478,189 @@ fn pad(src: &[f32], c: usize, side: usize, out: &mut Vec<f32>) {
     }
 }
 
-/// A same-padded 3x3 convolution of padded maps into `FILTERS` maps: for every output channel,
-/// input channel and tap, a whole row is multiplied and added (the inner loop vectorises).
-fn conv3x3_same(padded: &[f32], cin: usize, side: usize, w: &[f32], b: &[f32], out: &mut Vec<f32>) {
-    let p = side + 2;
+/// Output channels computed together by one tile of [`conv3x3_same`].
+const OB: usize = 8;
+
+/// The weights `[out][in][3][3]` repacked as `[out / OB][in][tap][out % OB]`: the eight
+/// weights one input value meets in a tile lie side by side.
+fn pack_weights(w: &[f32], cin: usize, out: &mut Vec<f32>) {
+    out.clear();
+    out.resize(FILTERS * cin * 9, 0.0);
+    for o in 0..FILTERS {
+        for i in 0..cin {
+            for t in 0..9 {
+                out[((o / OB * cin + i) * 9 + t) * OB + o % OB] = w[(o * cin + i) * 9 + t];
+            }
+        }
+    }
+}
+
+/// A same-padded 3x3 convolution of padded maps into `FILTERS` maps, register-blocked: a tile
+/// of 8 output channels by `XB` (8, 4 or 1) neighbouring pixels of one row keeps its 64
+/// sums in registers while every input channel and tap is added (each input value loaded once
+/// per tile for 8 channels, each weight once for 8 pixels), in the definition's order (bias,
+/// then input channel, row and column of the tap). On a CPU with AVX2 and FMA (checked at run
+/// time) the 8-pixel tiles run on their intrinsics (fused multiply-adds: each sum rounded once
+/// instead of twice, within 1e-4 of the definition, proptest); otherwise the portable tiles.
+fn conv3x3_same(
+    padded: &[f32],
+    cin: usize,
+    side: usize,
+    w: &[f32],
+    b: &[f32],
+    packed: &mut Vec<f32>,
+    out: &mut Vec<f32>,
+) {
+    pack_weights(w, cin, packed);
     out.clear();
     out.resize(FILTERS * side * side, 0.0);
-    for o in 0..FILTERS {
-        let dst = &mut out[o * side * side..(o + 1) * side * side];
-        dst.fill(b[o]);
-        for i in 0..cin {
-            let src = &padded[i * p * p..(i + 1) * p * p];
-            let k = &w[(o * cin + i) * 9..(o * cin + i + 1) * 9];
-            for y in 0..side {
-                let row = &mut dst[y * side..(y + 1) * side];
-                for ky in 0..3 {
-                    let line = &src[(y + ky) * p..(y + ky) * p + p];
-                    for kx in 0..3 {
-                        let wk = k[ky * 3 + kx];
-                        for (r, v) in row.iter_mut().zip(&line[kx..kx + side]) {
-                            *r += wk * v;
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    {
+        // SAFETY: the CPU has AVX2 and FMA, checked just above.
+        unsafe { conv_blocks_avx2_fma(padded, cin, side, packed, b, out) };
+        return;
+    }
+    conv_blocks::<false>(padded, cin, side, packed, b, out);
+}
+
+/// [`conv_blocks`] with AVX2 and FMA: the 8-pixel tiles in eight 256-bit registers, one per
+/// output channel, each tap one broadcast weight times the 8 input values fused into them;
+/// the row's tail by the portable tiles compiled for these instructions.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn conv_blocks_avx2_fma(
+    padded: &[f32],
+    cin: usize,
+    side: usize,
+    packed: &[f32],
+    b: &[f32],
+    out: &mut [f32],
+) {
+    use std::arch::x86_64::{
+        __m256, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_set1_ps, _mm256_storeu_ps,
+    };
+    let p = side + 2;
+    let block = cin * 9 * OB;
+    for ob in 0..FILTERS / OB {
+        let wb = &packed[ob * block..(ob + 1) * block];
+        let bias: &[f32; OB] = b[ob * OB..(ob + 1) * OB].try_into().expect("OB biases");
+        for y in 0..side {
+            let mut x = 0;
+            while x + 8 <= side {
+                let mut acc: [__m256; OB] = [_mm256_set1_ps(0.0); OB];
+                for (a, &bv) in acc.iter_mut().zip(bias) {
+                    *a = _mm256_set1_ps(bv);
+                }
+                for i in 0..cin {
+                    let map = &padded[i * p * p..(i + 1) * p * p];
+                    let wi = &wb[i * 9 * OB..(i + 1) * 9 * OB];
+                    for ky in 0..3 {
+                        let at = (y + ky) * p + x;
+                        let line = &map[at..at + 10];
+                        for kx in 0..3 {
+                            let v8 = &line[kx..kx + 8];
+                            // SAFETY: `v8` is a slice of 8 floats, the load's width.
+                            let v = unsafe { _mm256_loadu_ps(v8.as_ptr()) };
+                            let wt = &wi[(ky * 3 + kx) * OB..(ky * 3 + kx + 1) * OB];
+                            for (a, &wk) in acc.iter_mut().zip(wt) {
+                                *a = _mm256_fmadd_ps(_mm256_set1_ps(wk), v, *a);
+                            }
                         }
+                    }
+                }
+                for (o, a) in acc.iter().enumerate() {
+                    let at = ((ob * OB + o) * side + y) * side + x;
+                    let dst = &mut out[at..at + 8];
+                    // SAFETY: `dst` is a slice of 8 floats, the store's width.
+                    unsafe { _mm256_storeu_ps(dst.as_mut_ptr(), *a) };
+                }
+                x += 8;
+            }
+            while x + 4 <= side {
+                conv_tile::<4, true>(padded, cin, side, y, x, wb, bias, ob, out);
+                x += 4;
+            }
+            while x < side {
+                conv_tile::<1, true>(padded, cin, side, y, x, wb, bias, ob, out);
+                x += 1;
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn conv_blocks<const FMA: bool>(
+    padded: &[f32],
+    cin: usize,
+    side: usize,
+    packed: &[f32],
+    b: &[f32],
+    out: &mut [f32],
+) {
+    let block = cin * 9 * OB;
+    for ob in 0..FILTERS / OB {
+        let wb = &packed[ob * block..(ob + 1) * block];
+        let bias: &[f32; OB] = b[ob * OB..(ob + 1) * OB].try_into().expect("OB biases");
+        for y in 0..side {
+            let mut x = 0;
+            while x + 8 <= side {
+                conv_tile::<8, FMA>(padded, cin, side, y, x, wb, bias, ob, out);
+                x += 8;
+            }
+            while x + 4 <= side {
+                conv_tile::<4, FMA>(padded, cin, side, y, x, wb, bias, ob, out);
+                x += 4;
+            }
+            while x < side {
+                conv_tile::<1, FMA>(padded, cin, side, y, x, wb, bias, ob, out);
+                x += 1;
+            }
+        }
+    }
+}
+
+/// One tile: output channels `ob * OB ..` at row `y`, columns `x .. x + XB`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn conv_tile<const XB: usize, const FMA: bool>(
+    padded: &[f32],
+    cin: usize,
+    side: usize,
+    y: usize,
+    x: usize,
+    wb: &[f32],
+    bias: &[f32; OB],
+    ob: usize,
+    out: &mut [f32],
+) {
+    let p = side + 2;
+    let mut acc = [[0.0f32; XB]; OB];
+    for (a, &b) in acc.iter_mut().zip(bias) {
+        *a = [b; XB];
+    }
+    for i in 0..cin {
+        let map = &padded[i * p * p..(i + 1) * p * p];
+        let wi = &wb[i * 9 * OB..(i + 1) * 9 * OB];
+        for ky in 0..3 {
+            let at = (y + ky) * p + x;
+            let line = &map[at..at + XB + 2];
+            for kx in 0..3 {
+                let v: &[f32; XB] = line[kx..kx + XB].try_into().expect("XB values");
+                let wt: &[f32; OB] = wi[(ky * 3 + kx) * OB..(ky * 3 + kx + 1) * OB]
+                    .try_into()
+                    .expect("OB weights");
+                for (a, &wk) in acc.iter_mut().zip(wt) {
+                    for (s, &vj) in a.iter_mut().zip(v) {
+                        *s = if FMA { wk.mul_add(vj, *s) } else { *s + wk * vj };
                     }
                 }
             }
         }
+    }
+    for (o, a) in acc.iter().enumerate() {
+        let at = ((ob * OB + o) * side + y) * side + x;
+        out[at..at + XB].copy_from_slice(a);
     }
 }
 
@@ -725,15 +885,15 @@ mod tests {
         /// The row-wise convolution equals its definition for any map size and weights.
         #[test]
         fn fast_convolution_matches_the_definition(
-            side in 1usize..12, cin in 1usize..4, seed in 0u64..1000,
+            side in 1usize..20, cin in 1usize..5, seed in 0u64..1000,
         ) {
             let mut rng = inhand_rng::Rng::new(seed);
             let src: Vec<f32> = (0..cin * side * side).map(|_| rng.range(-1.0, 1.0)).collect();
             let w: Vec<f32> = (0..FILTERS * cin * 9).map(|_| rng.range(-1.0, 1.0)).collect();
             let b: Vec<f32> = (0..FILTERS).map(|_| rng.range(-0.5, 0.5)).collect();
-            let (mut padded, mut conv) = (Vec::new(), Vec::new());
+            let (mut padded, mut packed, mut conv) = (Vec::new(), Vec::new(), Vec::new());
             pad(&src, cin, side, &mut padded);
-            conv3x3_same(&padded, cin, side, &w, &b, &mut conv);
+            conv3x3_same(&padded, cin, side, &w, &b, &mut packed, &mut conv);
             let want = conv_reference(&src, cin, side, &w, &b);
             for (a, e) in conv.iter().zip(&want) {
                 prop_assert!((a.max(0.0) - e).abs() < 1e-4);
