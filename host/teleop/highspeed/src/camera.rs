@@ -571,12 +571,18 @@ impl HighSpeedCamera {
         for y in y0..y1 {
             let row = y * W + x0..y * W + x1;
             let out = &mut frame.pixels[row.clone()];
-            for ((o, &v), &k) in out.iter_mut().zip(&self.accum[row.clone()]).zip(&field[row]) {
+            for ((o, &v), &k) in out
+                .iter_mut()
+                .zip(&self.accum[row.clone()])
+                .zip(&field[row])
+            {
                 if v != 0.0 {
                     let level = v + background;
                     let sigma = self.sigma[level.clamp(0.0, 255.0) as usize];
                     let z = self.normals[usize::from(k)];
-                    *o = (level + sigma * z).round().clamp(0.0, 255.0) as u8;
+                    // Round half away from zero and clamp to 0-255 as the reference, by a
+                    // saturating cast of `x + 0.5` (no call to `round`).
+                    *o = (level + sigma * z + 0.5).max(0.0) as u8;
                 }
             }
         }
@@ -814,7 +820,36 @@ fn span_columns(x_lo: f32, x_hi: f32, bx0: usize, bx1: usize) -> (usize, usize) 
 /// reference's), and every pixel of the span painted with its coverage (a pixel outside the
 /// shape gets coverage 0, which leaves it unchanged: `p + 0 (v - p) = p`).
 /// Each row's span painted is joined into `painted[y]` when `painted` has the frame's rows.
+/// On a CPU with AVX2 (checked at run time) the rows run eight pixels a step instead of four:
+/// the same operations, each exactly rounded, so the same bits.
 fn raster_capsule_spans(
+    buf: &mut [f32],
+    c: &Capsule,
+    shade: impl Fn(f32) -> f32,
+    painted: &mut [(usize, usize)],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        unsafe { raster_capsule_spans_avx2(buf, c, shade, painted) };
+        return;
+    }
+    raster_capsule_rows(buf, c, shade, painted);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn raster_capsule_spans_avx2(
+    buf: &mut [f32],
+    c: &Capsule,
+    shade: impl Fn(f32) -> f32,
+    painted: &mut [(usize, usize)],
+) {
+    raster_capsule_rows(buf, c, shade, painted);
+}
+
+#[inline(always)]
+fn raster_capsule_rows(
     buf: &mut [f32],
     c: &Capsule,
     shade: impl Fn(f32) -> f32,
@@ -900,14 +935,38 @@ fn draw_polygon_spans(buf: &mut [f32], poly: &[[f32; 2]; 6], r: f32, shade: f32)
             let inside = cross[..nc].iter().filter(|&&cx| p[0] < cx).count() % 2 == 1;
             let alpha = if inside && r >= 0.5 {
                 1.0
-            } else {
+            } else if inside {
                 (0.5 + r - polygon_distance(poly, p)).clamp(0.0, 1.0)
+            } else {
+                (0.5 + r - outside_distance(poly, p)).clamp(0.0, 1.0)
             };
             if alpha > 0.0 {
                 paint(&mut buf[y * W + x], shade, alpha);
             }
         }
     }
+}
+
+/// [`polygon_distance`] of a point outside the polygon by one `sqrt` of the least squared
+/// distance to an edge instead of `hypot` per edge (within a few ulp; the sign is the
+/// caller's, which knows the point is outside).
+fn outside_distance(poly: &[[f32; 2]], p: [f32; 2]) -> f32 {
+    let n = poly.len();
+    let mut d2 = f32::INFINITY;
+    for i in 0..n {
+        let (a, b) = (poly[i], poly[(i + 1) % n]);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let (px, py) = (p[0] - a[0], p[1] - a[1]);
+        let len2 = dx * dx + dy * dy;
+        let t = if len2 > 0.0 {
+            ((px * dx + py * dy) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let (ex, ey) = (px - t * dx, py - t * dy);
+        d2 = d2.min(ex * ex + ey * ey);
+    }
+    d2.sqrt()
 }
 
 #[cfg(test)]

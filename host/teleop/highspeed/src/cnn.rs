@@ -515,8 +515,7 @@ fn conv3x3_same(
     out.clear();
     out.resize(FILTERS * side * side, 0.0);
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-    {
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
         // SAFETY: the CPU has AVX2 and FMA, checked just above.
         unsafe { conv_blocks_avx2_fma(padded, cin, side, packed, b, out) };
         return;
@@ -652,7 +651,11 @@ fn conv_tile<const XB: usize, const FMA: bool>(
                     .expect("OB weights");
                 for (a, &wk) in acc.iter_mut().zip(wt) {
                     for (s, &vj) in a.iter_mut().zip(v) {
-                        *s = if FMA { wk.mul_add(vj, *s) } else { *s + wk * vj };
+                        *s = if FMA {
+                            wk.mul_add(vj, *s)
+                        } else {
+                            *s + wk * vj
+                        };
                     }
                 }
             }
