@@ -2,7 +2,8 @@
 //! records, record streams, camera images, small feature maps, float weights and fixed-point
 //! formats; seeded random streams and images; the small deterministic generators
 //! ([`SplitMix`], [`XorShift64`], [`XorShift64Star`]) for data that need not shrink; and
-//! [`apt`], which installs the Debian packages of the tests' external tools.
+//! [`apt`], which installs the Debian packages of the tests' external tools, and [`pip`], the
+//! Python environment of the tests that read our files with Python's packages.
 //!
 //! The generators keep the exact algorithms the tests, benches and the example-weights
 //! generator were written with, so that every golden value and shipped file made from a seed
@@ -17,6 +18,7 @@
 //! is halved until it holds).
 
 pub mod apt;
+pub mod pip;
 
 use proptest::collection::vec;
 use proptest::prelude::*;

@@ -104,7 +104,8 @@ pub struct Setup {
     pub faults: Faults,
     /// Paint the target object this colour (the example package segments red objects).
     pub paint: Option<Rgb>,
-    /// Keep every image in the run log (for checks in tests).
+    /// Keep every image and bus cycle in the run log (for checks in tests, recordings and
+    /// captures).
     pub keep_images: bool,
 }
 

@@ -21,7 +21,7 @@ use inhand_grasp::{ControlStats, Controller, TracePoint, Trigger};
 use inhand_system::camera::{
     CameraConfig, CameraError, CameraEvent, CameraRig, CameraStats, ImageFault,
 };
-use inhand_system::ethercat::pdo::{FINGERS, GraspCommand, Outputs};
+use inhand_system::ethercat::pdo::{FINGERS, GraspCommand, Inputs, Outputs};
 use inhand_system::ethercat::{Bus, BusConfig, BusStats, Master, MasterStats, Slave};
 use inhand_system::fpga::{Fpga, Job};
 use inhand_system::inference::FingerResult;
@@ -242,6 +242,21 @@ pub struct TriggerLog {
     pub delivered_us: Option<f64>,
 }
 
+/// One EtherCAT cycle as it went over the bus (kept for recordings and captures): the frame
+/// the master sent and the one that came back (FCS included), and the process data.
+#[derive(Clone, Debug)]
+pub struct BusCycle {
+    /// The master sent the frame, us.
+    pub sent_us: f64,
+    pub sent: Vec<u8>,
+    /// The frame came back (lost: `None`), and when, us.
+    pub returned: Option<Vec<u8>>,
+    pub returned_us: f64,
+    pub outputs: Outputs,
+    /// The inputs the master decoded (`None`: lost or refused).
+    pub inputs: Option<Inputs>,
+}
+
 /// Everything a run recorded.
 #[derive(Clone, Debug, Serialize)]
 pub struct RunLog {
@@ -264,6 +279,9 @@ pub struct RunLog {
     /// Images kept for checks (finger, seq, image), when asked for.
     #[serde(skip)]
     pub images: Vec<(usize, u32, Tensor3<u8>)>,
+    /// Every bus cycle, when asked for (with the images).
+    #[serde(skip)]
+    pub cycles: Vec<BusCycle>,
 }
 
 /// A frame exposed and not yet read out: sequence number, mid-exposure time (us) and images.
@@ -310,6 +328,7 @@ pub fn run(
         frame_bytes: 0,
         frame_wire_us: 0.0,
         images: Vec::new(),
+        cycles: Vec::new(),
     };
     let mut pending: Vec<Exposed> = Vec::new();
     let cycle_ticks = system.cycle_ticks;
@@ -377,6 +396,7 @@ pub fn run(
             log.frame_wire_us =
                 inhand_system::ethercat::frame::wire_us(frame.len(), config.bus.mbit_s);
             let at_hand = now + bus_delay(&bus, frame.len()).0;
+            let sent = keep_images.then(|| frame.clone());
             let out = bus.tick(frame, &mut slave, firmware.inputs(at_hand));
             if let Some(o) = out.delivered
                 && let Some(cmd) = firmware.on_outputs(o)
@@ -405,6 +425,16 @@ pub fn run(
             }
             let decoded_us = now + out.round_trip_us;
             let data = master.receive(out.returned.as_deref()).ok();
+            if let Some(sent) = sent {
+                log.cycles.push(BusCycle {
+                    sent_us: now,
+                    sent,
+                    returned: out.returned.clone(),
+                    returned_us: decoded_us,
+                    outputs,
+                    inputs: data,
+                });
+            }
             let decision = controller.cycle(decoded_us, data.as_ref());
             if let Some(cmd) = decision.command {
                 outputs.command = cmd;

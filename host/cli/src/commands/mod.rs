@@ -8,6 +8,7 @@ pub mod flash;
 pub mod infer;
 pub mod package;
 pub mod quantize;
+pub mod record;
 pub mod robot;
 pub mod scenario;
 pub mod simulate;

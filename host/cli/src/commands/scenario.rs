@@ -10,6 +10,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 
 use super::print_json;
+use super::record::{self, RecordArgs};
 use inhand_scenario::catch::{CatchConfig, CatchReport};
 use inhand_scenario::handover::{HandoverConfig, HandoverReport};
 use inhand_scenario::pencil::{PencilConfig, PencilReport};
@@ -103,6 +104,11 @@ struct Common {
     /// Share of EtherCAT frames corrupted.
     #[arg(long, default_value_t = 0.0)]
     ethercat_corrupt: f64,
+    #[command(flatten)]
+    rec: RecordArgs,
+    /// Capture every EtherCAT frame sent and returned as a pcap file for Wireshark.
+    #[arg(long, value_name = "FILE.pcap")]
+    pcap: Option<PathBuf>,
 }
 
 fn parse_finger(s: &str) -> Result<usize, String> {
@@ -273,6 +279,8 @@ fn run_arm<E: Arm>(experiment: &E, c: &Common) -> Result<()> {
         ethercat_corrupt: c.ethercat_corrupt,
     };
     setup.paint = c.paint;
+    let mut sinks = c.rec.open(c.pcap.as_deref())?;
+    setup.keep_images = sinks.mcap.is_some() || sinks.pcap.is_some();
     let trials = c.trials.unwrap_or(E::PAPER_TRIALS);
     if let Some(p) = &c.plot {
         let ext = p
@@ -314,8 +322,10 @@ fn run_arm<E: Arm>(experiment: &E, c: &Common) -> Result<()> {
             .iter()
             .map(|(_, ms)| ms)
             .sum();
-    let (report, _) = run_trials(experiment, &setup, trials, c.seed, &|| bar.inc(1))?;
+    let (report, logs) = run_trials(experiment, &setup, trials, c.seed, &|| bar.inc(1))?;
     bar.finish_and_clear();
+    record::scenario::write(&mut sinks, &logs)?;
+    sinks.finish()?;
     if let Some(p) = &c.plot {
         E::plot(&report, p)?;
     }

@@ -20,6 +20,7 @@ use inhand_teleop_uhand::setup::Session;
 
 use super::OperatorArgs;
 use crate::commands::print_json;
+use crate::commands::record::{self, RecordArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -57,6 +58,8 @@ pub struct Args {
     /// A calibration file (calib.toml) instead of the calibration session.
     #[arg(long)]
     calib: Option<PathBuf>,
+    #[command(flatten)]
+    rec: RecordArgs,
 }
 
 /// A progress bar on stderr over `total` seconds of script time.
@@ -162,6 +165,10 @@ pub fn run(a: Args) -> Result<()> {
         Input::Recorded { frames, .. } => frames.last().map_or(0.0, |f| f.t_ms() / 1000.0),
         Input::Live(_) => 10.0,
     });
+    if a.serial.is_some() && a.rec.record.is_some() {
+        bail!("--record: not with --serial (the real port's run keeps no per-tick record)");
+    }
+    let mut sinks = a.rec.open(None)?;
     let progress = bar(total, "uhand run");
     let mut tick = |t: f64| progress.set_position((t * 10.0) as u64);
     if let Some(port) = &a.serial {
@@ -184,6 +191,10 @@ pub fn run(a: Args) -> Result<()> {
     }
     let rec = inhand_teleop_uhand::rig::run(&spec, input, &mut tick)?;
     progress.finish_and_clear();
+    if let Some(r) = sinks.mcap.as_mut() {
+        record::uhand::record(r, &rec)?;
+    }
+    sinks.finish()?;
     let report = Report::of(&rec, &spec.host.channels);
     if let Some(p) = &a.plot {
         plot(&rec, p)?;

@@ -23,6 +23,7 @@ use inhand_teleop_go1::pipeline::{
 use inhand_teleop_go1::state::Mode;
 use serde::Serialize;
 
+use crate::commands::record::{self, RecordArgs};
 use crate::commands::teleop::{DEFAULT_PROFILE, OperatorArgs};
 
 #[derive(clap::Args)]
@@ -71,6 +72,8 @@ pub struct Args {
     /// Draw states, gestures, base velocity and arm joints over time (SVG or PNG).
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
+    #[command(flatten)]
+    pub rec: RecordArgs,
 }
 
 /// What the Go1 received.
@@ -242,6 +245,7 @@ fn warnings(p: &Pipeline, s: &Summary) -> Vec<String> {
 
 pub fn run(a: Args) -> Result<()> {
     let cfg = config(&a)?;
+    let mut sinks = a.rec.open(None)?;
     let input = describe_input(&a, &cfg);
     let mut p = Pipeline::new(cfg)?;
     let go1 = match &a.go1 {
@@ -257,13 +261,32 @@ pub fn run(a: Args) -> Result<()> {
     ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
         .context("installing the Ctrl-C handler")?;
     let mut recs = Vec::new();
+    let mut channels = sinks
+        .mcap
+        .as_mut()
+        .map(record::go1::Channels::new)
+        .transpose()?;
+    // A recording that cannot be written ends the run like Ctrl-C: zero velocity first.
+    let mut record_error = None;
     while !interrupt.load(Ordering::SeqCst) {
         match p.step()? {
-            Some(r) => recs.push(r),
+            Some(r) => {
+                if let (Some(rec), Some(c)) = (sinks.mcap.as_mut(), channels.as_mut())
+                    && let Err(e) = c.write(rec, &r)
+                {
+                    record_error = Some(e);
+                    break;
+                }
+                recs.push(r)
+            }
             None => break,
         }
     }
     p.halt()?;
+    if let Some(e) = record_error {
+        return Err(e);
+    }
+    sinks.finish()?;
     let stats = p.stats();
     let mut transitions = Vec::new();
     let mut last = Mode::DogStop;

@@ -18,6 +18,8 @@ use inhand_teleop_highspeed::track::Mode;
 use inhand_teleop_highspeed::tree::Cart;
 use serde::Serialize;
 
+use crate::commands::record::{self, RecordArgs};
+
 use super::latency::{Fig15, plot_fig15};
 use super::synth::parse_sequence;
 use super::track::engine;
@@ -72,6 +74,8 @@ pub struct Args {
     /// `NAME_fig14.EXT` and `NAME_fig15.EXT`. SVG or PNG.
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
+    #[command(flatten)]
+    pub rec: RecordArgs,
 }
 
 #[derive(Serialize)]
@@ -120,11 +124,19 @@ pub fn run(a: Args) -> Result<()> {
         if a.plot.is_some() {
             bail!("--plot: not with --live (the live run keeps no per-frame records)");
         }
+        if a.rec.record.is_some() {
+            bail!("--record: not with --live (the live run keeps no per-frame records)");
+        }
         let r = Pipeline::run_live(config, tree, engine, a.seconds)?;
         return live(&a, mode, &r);
     }
     let cnn = engine.name();
+    let mut sinks = a.rec.open(None)?;
     let r = Pipeline::run(config, tree, engine)?;
+    if let Some(rec) = sinks.mcap.as_mut() {
+        record::highspeed::record(rec, &r)?;
+    }
+    sinks.finish()?;
     let d = r.decisions;
     let detect = match a.sequence {
         Sequence::OpenClose => None,

@@ -16,6 +16,7 @@ use inhand_teleop_lwr::scene::{Scenario, SceneConfig};
 use serde_json::json;
 
 use crate::commands::print_json;
+use crate::commands::record::{self, RecordArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -49,6 +50,8 @@ pub struct Args {
     /// commanded and executed, per axis) over time (SVG or PNG by extension).
     #[arg(long, value_name = "FILE.svg|FILE.png")]
     plot: Option<PathBuf>,
+    #[command(flatten)]
+    rec: RecordArgs,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -75,7 +78,12 @@ pub fn run(a: Args) -> Result<()> {
         MarkerSource::Camera
     };
     c.faults.t2 = super::t2_faults(a.seed, a.faults);
+    let mut sinks = a.rec.open(None)?;
     let r = Pipeline::new(c)?.run()?;
+    if let Some(rec) = sinks.mcap.as_mut() {
+        record::lwr::record(rec, &r)?;
+    }
+    sinks.finish()?;
     if let Some(p) = &a.plot {
         plot(&r, p).with_context(|| format!("--plot {}", p.display()))?;
     }

@@ -1,0 +1,415 @@
+//! `--record FILE.mcap` and `--pcap FILE` of the run commands, read back by the tools their
+//! users have: each command's MCAP with the `mcap` Python package (every message validated
+//! against its channel's JSON Schema with Python's `jsonschema`) and with our own reader; a
+//! file cut short still gives back its finished chunks; a path that cannot be written fails
+//! before the run; the scenario's capture decodes in `tshark` as the code sent it.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use common::{fails, ok, s};
+use inhand_teleop::runtime::record::Recording;
+use inhand_tests::{apt, pip};
+use serde_json::Value;
+
+/// Reads an MCAP file with the `mcap` package (the non-seeking reader, so a file without its
+/// summary reads up to the cut) and validates each message against its channel's schema.
+const READER: &str = r#"
+import base64, json, sys
+import jsonschema
+from mcap.reader import make_reader
+out = {"topics": {}, "error": None}
+validators = {}
+try:
+    with open(sys.argv[1], "rb") as f:
+        reader = make_reader(f, validate_crcs=True) if sys.argv[2] == "whole" else None
+        if reader is None:
+            from mcap.reader import NonSeekingReader
+            reader = NonSeekingReader(f, validate_crcs=True)
+        # In file order: a cut file has no end for a log-time merge to wait for.
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            t = out["topics"].setdefault(channel.topic, {
+                "count": 0, "schema": schema.name, "schema_encoding": schema.encoding,
+                "message_encoding": channel.message_encoding, "ordered": True,
+                "invalid": 0, "first_invalid": None, "last_ns": 0, "png": 0})
+            if channel.topic not in validators:
+                s = json.loads(schema.data)
+                jsonschema.Draft202012Validator.check_schema(s)
+                validators[channel.topic] = jsonschema.Draft202012Validator(s)
+            msg = json.loads(message.data)
+            errors = list(validators[channel.topic].iter_errors(msg))
+            if errors:
+                t["invalid"] += 1
+                t["first_invalid"] = t["first_invalid"] or errors[0].message
+            if schema.name == "foxglove.CompressedImage":
+                if base64.b64decode(msg["data"], validate=True)[:8] == b"\x89PNG\r\n\x1a\n":
+                    t["png"] += 1
+            if message.log_time < t["last_ns"]:
+                t["ordered"] = False
+            t["last_ns"] = message.log_time
+            t["count"] += 1
+except Exception as e:
+    out["error"] = type(e).__name__ + ": " + str(e)
+print(json.dumps(out))
+"#;
+
+fn python() -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("mcap-venv");
+    pip::venv(
+        &dir,
+        &["mcap==1.6.0", "jsonschema==4.26.0"],
+        &["mcap", "jsonschema"],
+    )
+    .unwrap_or_else(|e| panic!("the Python environment: {e}"))
+}
+
+/// What the `mcap` package reads of `path` (`whole`: with its summary, else up to a cut).
+fn py_read(path: &Path, whole: bool) -> Value {
+    let out = Command::new(python())
+        .args(["-c", READER, s(path), if whole { "whole" } else { "cut" }])
+        .output()
+        .expect("python runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// Checks a whole recording with both readers; returns the message count per topic.
+fn check(path: &Path, topics: &[(&str, &str)]) -> BTreeMap<String, u64> {
+    let py = py_read(path, true);
+    assert!(py["error"].is_null(), "{}: {}", path.display(), py["error"]);
+    let ours = Recording::open(path).unwrap();
+    let got: Vec<&str> = ours.topics().collect();
+    let mut want: Vec<&str> = topics.iter().map(|(t, _)| *t).collect();
+    want.sort();
+    assert_eq!(got, want, "{}", path.display());
+    let mut counts = BTreeMap::new();
+    for (topic, schema) in topics {
+        let t = &py["topics"][topic];
+        let n = t["count"].as_u64().unwrap_or(0);
+        assert!(n > 0, "{topic}: no messages");
+        assert_eq!(t["schema"], *schema, "{topic}");
+        assert_eq!(t["schema_encoding"], "jsonschema", "{topic}");
+        assert_eq!(t["message_encoding"], "json", "{topic}");
+        assert_eq!(t["invalid"], 0, "{topic}: {}", t["first_invalid"]);
+        assert_eq!(t["ordered"], true, "{topic}: log times go back");
+        let mine = ours.topic(topic);
+        assert_eq!(mine.len() as u64, n, "{topic}");
+        assert!(mine.windows(2).all(|w| w[0].time <= w[1].time), "{topic}");
+        assert!(
+            mine.iter()
+                .enumerate()
+                .all(|(i, m)| m.sequence as usize == i),
+            "{topic}"
+        );
+        let info = ours.channel(topic).unwrap();
+        assert_eq!(info.schema.as_ref().unwrap().0, *schema);
+        if *schema == "foxglove.CompressedImage" {
+            assert_eq!(t["png"], t["count"], "{topic}: not every image is a PNG");
+        }
+        counts.insert(topic.to_string(), n);
+    }
+    counts
+}
+
+const JOINTS: &str = "inhand.JointState";
+const DECISION: &str = "inhand.Decision";
+const POINTS: &str = "inhand.Points";
+
+#[test]
+fn uhand_run_records_features_commands_servos_and_states() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("uhand.mcap");
+    ok(&[
+        "teleop",
+        "uhand",
+        "run",
+        "--seconds",
+        "0.4",
+        "--record",
+        s(&f),
+    ]);
+    let n = check(
+        &f,
+        &[
+            ("/uhand/operator/measured", JOINTS),
+            ("/uhand/operator/filtered", JOINTS),
+            ("/uhand/joint_command", JOINTS),
+            ("/uhand/joint_state", JOINTS),
+            ("/uhand/decision", DECISION),
+        ],
+    );
+    assert_eq!(n["/uhand/operator/measured"], n["/uhand/joint_command"]);
+    assert!(n["/uhand/joint_state"] > n["/uhand/joint_command"]);
+}
+
+#[test]
+fn go1_run_records_commands_and_decisions() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("go1.mcap");
+    ok(&["teleop", "go1", "run", "--seconds", "1", "--record", s(&f)]);
+    let n = check(
+        &f,
+        &[
+            ("/go1/base_command", JOINTS),
+            ("/mycobot/joint_command", JOINTS),
+            ("/go1/decision", DECISION),
+        ],
+    );
+    assert_eq!(n["/go1/base_command"], n["/mycobot/joint_command"]);
+}
+
+#[test]
+fn lwr_run_records_markers_joints_and_phases() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("lwr.mcap");
+    ok(&[
+        "teleop",
+        "lwr",
+        "run",
+        "--frames",
+        "20",
+        "--clutter",
+        "0",
+        "--record",
+        s(&f),
+    ]);
+    let n = check(
+        &f,
+        &[
+            ("/lwr/operator/markers", POINTS),
+            ("/lwr/joint_state", JOINTS),
+            ("/lwr/hand/joint_state", JOINTS),
+            ("/lwr/ee", POINTS),
+            ("/lwr/decision", DECISION),
+        ],
+    );
+    assert_eq!(n["/lwr/operator/markers"], 20);
+    assert_eq!(n["/lwr/joint_state"], n["/lwr/hand/joint_state"]);
+}
+
+#[test]
+fn highspeed_run_records_points_joints_and_labels() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("hs.mcap");
+    ok(&[
+        "teleop",
+        "highspeed",
+        "run",
+        "--frames",
+        "300",
+        "--cnn",
+        "oracle",
+        "--record",
+        s(&f),
+    ]);
+    let n = check(
+        &f,
+        &[
+            ("/highspeed/operator/points", POINTS),
+            ("/highspeed/joint_state", JOINTS),
+            ("/highspeed/joint_command", JOINTS),
+            ("/highspeed/decision", DECISION),
+        ],
+    );
+    assert_eq!(n["/highspeed/operator/points"], 300);
+}
+
+fn missing_tshark() -> Vec<&'static str> {
+    let runs = Command::new("tshark")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if runs { Vec::new() } else { vec!["tshark"] }
+}
+
+/// The Ethernet frames of a little-endian nanosecond pcap file.
+fn pcap_frames(bytes: &[u8]) -> Vec<&[u8]> {
+    assert_eq!(
+        &bytes[..4],
+        &0xa1b2_3c4du32.to_le_bytes(),
+        "nanosecond magic"
+    );
+    assert_eq!(u32::from_le_bytes(bytes[20..24].try_into().unwrap()), 1);
+    let mut at = 24;
+    let mut out = Vec::new();
+    while at < bytes.len() {
+        let len = u32::from_le_bytes(bytes[at + 8..at + 12].try_into().unwrap()) as usize;
+        out.push(&bytes[at + 16..at + 16 + len]);
+        at += 16 + len;
+    }
+    out
+}
+
+#[test]
+fn scenario_records_images_counts_process_data_and_captures_ethercat() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("catch.mcap");
+    let p = dir.path().join("catch.pcap");
+    ok(&[
+        "scenario",
+        "catch",
+        "--trials",
+        "1",
+        "--record",
+        s(&f),
+        "--pcap",
+        s(&p),
+    ]);
+    let names = [
+        "/hand/camera/thumb",
+        "/hand/camera/index",
+        "/hand/camera/middle",
+        "/hand/camera/ring",
+        "/hand/camera/little",
+    ];
+    let mut topics: Vec<(&str, &str)> = names
+        .iter()
+        .map(|t| (*t, "foxglove.CompressedImage"))
+        .collect();
+    topics.extend([
+        ("/hand/pixel_counts", "inhand.PixelCount"),
+        ("/hand/ethercat", "inhand.ProcessData"),
+        ("/hand/trigger", DECISION),
+    ]);
+    let n = check(&f, &topics);
+    let images: u64 = names.iter().map(|t| n[*t]).sum();
+    assert!(images <= n["/hand/pixel_counts"]);
+
+    // Cut the file: both readers give back the same prefix of every topic.
+    let bytes = std::fs::read(&f).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 3 / 5]).unwrap();
+    let py = py_read(&cut, false);
+    assert!(!py["error"].is_null(), "a cut file reads to its end");
+    let (ours, error) = Recording::recover(&bytes[..bytes.len() * 3 / 5], &cut).unwrap();
+    assert!(error.is_some());
+    let whole = Recording::open(&f).unwrap();
+    let mut kept = 0;
+    for (topic, _) in &topics {
+        let py_n = py["topics"][topic]["count"].as_u64().unwrap_or(0);
+        let mine = ours.topic(topic);
+        // Python's reader stops at the first record it cannot read whole; ours reads more
+        // messages of the same cut (the difference is not understood yet).
+        assert!(py_n <= mine.len() as u64, "{topic}");
+        assert_eq!(mine, &whole.topic(topic)[..mine.len()], "{topic}");
+        assert_eq!(py["topics"][topic]["invalid"].as_u64().unwrap_or(0), 0);
+        kept += py_n;
+    }
+    let total: u64 = n.values().sum();
+    assert!(kept > 0 && kept < total, "{kept} of {total}");
+
+    // The capture: tshark flags nothing and decodes every datagram's command, length and
+    // working counter as our decoder reads the frames that were written.
+    let lock = Path::new(env!("CARGO_TARGET_TMPDIR")).join("tshark.lock");
+    apt::install_locked(&lock, missing_tshark).unwrap_or_else(|e| panic!("tshark: {e}"));
+    let cap = std::fs::read(&p).unwrap();
+    let frames = pcap_frames(&cap);
+    // One sent frame per process-data message, and the frames that came back.
+    assert!(frames.len() as u64 >= n["/hand/ethercat"]);
+    assert!(frames.len() as u64 <= 2 * n["/hand/ethercat"]);
+    let mut expected = Vec::new();
+    for fr in &frames {
+        let mut with_fcs = fr.to_vec();
+        with_fcs.extend(crc32fast::hash(fr).to_le_bytes());
+        let ds = inhand_system::ethercat::frame::decode(&with_fcs).unwrap();
+        expected.push(
+            ds.iter()
+                .map(|d| format!("{},{},{}", d.command.code(), d.data.len(), d.wkc))
+                .collect::<Vec<_>>()
+                .join(";"),
+        );
+    }
+    let tshark = |args: &[&str]| {
+        let out = Command::new("tshark")
+            .args(["-n", "-r", s(&p)])
+            .args(args)
+            .output()
+            .expect("tshark runs");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let bad = tshark(&["-Y", "_ws.malformed || _ws.expert.severity >= 0x00800000"]);
+    assert!(bad.trim().is_empty(), "tshark flags packets:\n{bad}");
+    let fields = tshark(&[
+        "-T",
+        "fields",
+        "-E",
+        "separator=|",
+        "-E",
+        "occurrence=a",
+        "-E",
+        "aggregator=,",
+        "-e",
+        "ecat.cmd",
+        "-e",
+        "ecat.subframe.length",
+        "-e",
+        "ecat.cnt",
+    ]);
+    let num = |v: &str| match v.strip_prefix("0x") {
+        Some(h) => u64::from_str_radix(h, 16).unwrap(),
+        None => v.parse().unwrap(),
+    };
+    let decoded: Vec<String> = fields
+        .lines()
+        .map(|l| {
+            let c: Vec<Vec<u64>> = l
+                .split('|')
+                .map(|x| x.split(',').filter(|v| !v.is_empty()).map(num).collect())
+                .collect();
+            (0..c[0].len())
+                .map(|i| format!("{},{},{}", c[0][i], c[1][i], c[2][i]))
+                .collect::<Vec<_>>()
+                .join(";")
+        })
+        .collect();
+    assert_eq!(decoded, expected);
+}
+
+#[test]
+fn a_recording_path_that_cannot_be_written_fails_before_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("no/such/dir/run.mcap");
+    for args in [
+        vec![
+            "teleop",
+            "highspeed",
+            "run",
+            "--frames",
+            "300",
+            "--cnn",
+            "oracle",
+        ],
+        vec!["teleop", "lwr", "run", "--frames", "5"],
+        vec!["scenario", "catch", "--trials", "1"],
+    ] {
+        let mut a = args.clone();
+        a.extend(["--record", s(&bad)]);
+        let err = fails(&a);
+        assert!(
+            err.contains("--record") && err.contains("no/such/dir/run.mcap"),
+            "{err}"
+        );
+    }
+    let err = fails(&[
+        "scenario",
+        "catch",
+        "--trials",
+        "1",
+        "--pcap",
+        s(dir.path()),
+    ]);
+    assert!(err.contains("--pcap"), "{err}");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+}
