@@ -139,18 +139,21 @@ impl Recorder {
         topic: &'static str,
         metadata: &[(&str, &str)],
     ) -> Result<Channel<M>, RecordError> {
-        let schema = serde_json::to_vec(&M::json_schema()).map_err(|source| RecordError::Encode {
-            path: self.path.clone(),
-            topic: topic.to_owned(),
-            source,
-        })?;
+        let schema =
+            serde_json::to_vec(&M::json_schema()).map_err(|source| RecordError::Encode {
+                path: self.path.clone(),
+                topic: topic.to_owned(),
+                source,
+            })?;
         let r = self.writer.add_schema(M::NAME, SCHEMA_ENCODING, &schema);
         let schema_id = self.mcap(r)?;
         let meta = metadata
             .iter()
             .map(|(k, v)| ((*k).to_owned(), (*v).to_owned()))
             .collect();
-        let r = self.writer.add_channel(schema_id, topic, MESSAGE_ENCODING, &meta);
+        let r = self
+            .writer
+            .add_channel(schema_id, topic, MESSAGE_ENCODING, &meta);
         Ok(Channel {
             id: self.mcap(r)?,
             topic,
@@ -339,11 +342,14 @@ impl Recording {
                     },
                 );
             }
-            topics.entry(topic.clone()).or_default().push(RecordedMessage {
-                sequence: m.sequence,
-                time: Time::from_nanos(m.log_time),
-                data: m.data.into_owned(),
-            });
+            topics
+                .entry(topic.clone())
+                .or_default()
+                .push(RecordedMessage {
+                    sequence: m.sequence,
+                    time: Time::from_nanos(m.log_time),
+                    data: m.data.into_owned(),
+                });
         }
         let mut metadata = BTreeMap::new();
         for r in mcap::read::LinearReader::new_with_options(bytes, options()).map_err(err)? {
@@ -481,7 +487,10 @@ mod tests {
         let rec = Recording::open(&path).unwrap();
         let info = rec.channel("/joints").unwrap();
         let (name, encoding, text) = info.schema.clone().unwrap();
-        assert_eq!((name.as_str(), encoding.as_str()), ("inhand.JointState", "jsonschema"));
+        assert_eq!(
+            (name.as_str(), encoding.as_str()),
+            ("inhand.JointState", "jsonschema")
+        );
         let schema: serde_json::Value = serde_json::from_str(&text).unwrap();
         assert_eq!(schema, msg::JointState::json_schema());
         assert_eq!(info.metadata["names"], "a,b");
