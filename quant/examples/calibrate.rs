@@ -4,8 +4,11 @@
 //! (the saturation counts of the chosen formats). Run from the workspace root:
 //!
 //! ```text
-//! cargo run --release -p quant --example calibrate -- WEIGHTS CALIB_DIR OBJECT OUT.inhand
+//! cargo run --release -p quant --example calibrate -- WEIGHTS CALIB_DIR OBJECT OUT.inhand [SAME.inhand]
 //! ```
+//!
+//! With `SAME.inhand` (e.g. the shipped `weights/OBJECT/OBJECT.inhand`) it also compares the
+//! written package with that one byte for byte and fails when they differ.
 //!
 //! The shipped packages are reproduced by it from `weights/OBJECT/float.safetensors` and the
 //! 900 training images `inhand weights build` renders (`inhand dataset --object OBJECT
@@ -35,8 +38,10 @@ impl Progress for Stages {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let [weights, calib, object, out] = &args[..] else {
-        return Err("usage: calibrate WEIGHTS CALIB_DIR OBJECT OUT".into());
+    let (weights, calib, object, out, same) = match &args[..] {
+        [w, c, o, out] => (w, c, o, out, None),
+        [w, c, o, out, same] => (w, c, o, out, Some(same)),
+        _ => return Err("usage: calibrate WEIGHTS CALIB_DIR OBJECT OUT [SAME.inhand]".into()),
     };
     let weights = quant::import::load(&PathBuf::from(weights))?;
     let samples = load_folder(&PathBuf::from(calib), Resize::Refuse)?;
@@ -58,5 +63,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let package = Package::new(object, network, weights.fingerprint(), report);
     package.save(&PathBuf::from(out))?;
     println!("wrote {out}");
+    if let Some(same) = same {
+        if std::fs::read(out)? != std::fs::read(same)? {
+            return Err(format!("{out} differs from {same}").into());
+        }
+        println!("{out} is {same} byte for byte");
+    }
     Ok(())
 }

@@ -21,7 +21,7 @@
 use crate::error::{QuantError, Result};
 use crate::network::{IMAGE_CHANNELS, LANES, Layer, LayerKind, Network, Shape, TAPS};
 use crate::record::{RecordStream, WeightRecord};
-use crate::tensor::{Tensor3, max_pool_into, upsample_into};
+use crate::tensor::{Tensor3, max_pool_u8_into, upsample_into};
 
 /// Where two feature maps first differ: `(channel, y, x, left value, right value)`.
 pub type Difference = (usize, usize, usize, i32, i32);
@@ -217,11 +217,21 @@ impl Flat<'_> {
 /// A map element a convolution writes: the pre-activation (i32), a ReLU layer's u8 or the
 /// logit's i8.
 trait OutValue: Copy + Default {
-    /// The flat planes of this kind in `scratch`, `len` values, all zero.
+    /// The flat planes of this kind in `scratch`, `len` values of stale contents (the kernels
+    /// write every one).
     fn flat(scratch: &mut Scratch, len: usize) -> Flat<'_>;
     /// Copy plane `o` out of `flat` (rows of `pw` positions, the first `dst.len() / h` of
     /// them pixels) into `dst`.
     fn compact(flat: &Flat, o: usize, n: usize, pw: usize, dst: &mut [Self]);
+}
+
+/// The first `len` values of `v`, grown with zeros when it is shorter; the values already
+/// there stay (whoever takes the slice writes all of it).
+fn grown<T: Copy + Default>(v: &mut Vec<T>, len: usize) -> &mut [T] {
+    if v.len() < len {
+        v.resize(len, T::default());
+    }
+    &mut v[..len]
 }
 
 fn compact_rows<S: Copy, T>(src: &[S], pw: usize, dst: &mut [T], f: impl Fn(S) -> T) {
@@ -235,9 +245,7 @@ fn compact_rows<S: Copy, T>(src: &[S], pw: usize, dst: &mut [T], f: impl Fn(S) -
 
 impl OutValue for i32 {
     fn flat(scratch: &mut Scratch, len: usize) -> Flat<'_> {
-        scratch.words.clear();
-        scratch.words.resize(len, 0);
-        Flat::I32(&mut scratch.words)
+        Flat::I32(grown(&mut scratch.words, len))
     }
 
     fn compact(flat: &Flat, o: usize, n: usize, pw: usize, dst: &mut [Self]) {
@@ -249,9 +257,7 @@ impl OutValue for i32 {
 
 impl OutValue for u8 {
     fn flat(scratch: &mut Scratch, len: usize) -> Flat<'_> {
-        scratch.bytes.clear();
-        scratch.bytes.resize(len, 0);
-        Flat::U8(&mut scratch.bytes)
+        Flat::U8(grown(&mut scratch.bytes, len))
     }
 
     fn compact(flat: &Flat, o: usize, n: usize, pw: usize, dst: &mut [Self]) {
@@ -263,9 +269,7 @@ impl OutValue for u8 {
 
 impl OutValue for i8 {
     fn flat(scratch: &mut Scratch, len: usize) -> Flat<'_> {
-        scratch.bytes.clear();
-        scratch.bytes.resize(len, 0);
-        Flat::I8(&mut scratch.bytes)
+        Flat::I8(grown(&mut scratch.bytes, len))
     }
 
     fn compact(flat: &Flat, o: usize, n: usize, pw: usize, dst: &mut [Self]) {
@@ -280,17 +284,23 @@ impl OutValue for i8 {
 /// for fresh pages) again.
 #[derive(Default)]
 struct Scratch {
-    /// The paired input (see [`PairedInput`]).
+    /// The paired input of one band (see [`PairedInput`]).
     pairs: Vec<u32>,
-    /// Flat pre-activation planes.
+    /// Flat pre-activation planes of one band.
     words: Vec<i32>,
-    /// Flat clamped planes.
+    /// Flat clamped planes of one band.
     bytes: Vec<u8>,
 }
 
+/// Output rows of one band: a convolution is computed band by band, like the accelerator's
+/// line buffers, so its scratch holds `BAND + 2` widened input rows and `BAND` output rows
+/// (some 30 kB for the network's widest layers, reused by every band and layer) instead of
+/// whole widened maps.
+const BAND: usize = 8;
+
 /// Run one convolution with `kernel` (the unit tests run every available one) on an input of
 /// at most [`LANES`] features into `out` (`records.len()` planes of the input's size): the
-/// shifted sums, clamped into `T`'s range (none for i32).
+/// shifted sums, clamped into `T`'s range (none for i32), band of [`BAND`] rows by band.
 fn conv_into<T: OutValue>(
     kernel: Kernel,
     scratch: &mut Scratch,
@@ -302,20 +312,23 @@ fn conv_into<T: OutValue>(
     if records.is_empty() || s.h == 0 || s.w == 0 {
         return;
     }
+    let w = PackedWeights::new(records, s.c, s.c.div_ceil(2));
     let mut pairs = std::mem::take(&mut scratch.pairs);
-    let x = PairedInput::new(input, &mut pairs);
-    let w = PackedWeights::new(records, s.c, x.np);
-    let mut flat = T::flat(scratch, records.len() * x.n);
-    let mut o0 = 0;
-    while o0 < records.len() {
-        let o = BLOCK.min(records.len() - o0);
-        kernel.run(&x, &w, o0, o, &mut flat.planes_from(o0, x.n));
-        o0 += o;
+    for y0 in (0..s.h).step_by(BAND) {
+        let rows = BAND.min(s.h - y0);
+        let x = PairedInput::band(input, y0, rows, &mut pairs);
+        let mut flat = T::flat(scratch, records.len() * x.n);
+        let mut o0 = 0;
+        while o0 < records.len() {
+            let o = BLOCK.min(records.len() - o0);
+            kernel.run(&x, &w, o0, o, &mut flat.planes_from(o0, x.n));
+            o0 += o;
+        }
+        for o in 0..records.len() {
+            let dst = &mut out.plane_mut(o)[y0 * s.w..(y0 + rows) * s.w];
+            T::compact(&flat, o, x.n, x.pw, dst);
+        }
     }
-    for o in 0..records.len() {
-        T::compact(&flat, o, x.n, x.pw, out.plane_mut(o));
-    }
-    drop(flat);
     scratch.pairs = pairs;
 }
 
@@ -369,15 +382,16 @@ impl PackedWeights {
     }
 }
 
-/// The input of one convolution as i16 feature pairs interleaved per position, each pair one
-/// 32-bit word (feature `2p` in the low half, `2p + 1` in the high half, 0 past the map's last
-/// feature) and each pair's zero-padded `(h + 2) x pw` plane flattened:
-/// `data[p * plane + (y + 1) * pw + x + 1]` is pair `p` at pixel `(y, x)`, with `pw = w + 2`.
-/// Output position `i = y * pw + x` then reads tap `(ky, kx)` at `i + ky * pw + kx` of every
-/// plane, so the whole map is one run of `n` positions (`h * pw` rounded up to whole strips);
-/// the positions over the padding columns compute values nobody reads. Each plane has room for
-/// the last strip's farthest tap, and the zeros around the image are the zero padding of
-/// design.md section 3.
+/// One band of the input of a convolution as i16 feature pairs interleaved per position, each
+/// pair one 32-bit word (feature `2p` in the low half, `2p + 1` in the high half, 0 past the
+/// map's last feature) and each pair's zero-padded `(rows + 2) x pw` plane flattened:
+/// `data[p * plane + (r + 1) * pw + x + 1]` is pair `p` at pixel `(y0 + r, x)`, with
+/// `pw = w + 2`; row 0 is the input row above the band and row `rows + 1` the one below (zero
+/// past the map's edges). Output position `i = r * pw + x` then reads tap `(ky, kx)` at
+/// `i + ky * pw + kx` of every plane, so the band is one run of `n` positions (`rows * pw`
+/// rounded up to whole strips); the positions over the padding columns compute values nobody
+/// reads. Each plane has room for the last strip's farthest tap, and the zeros around the image
+/// are the zero padding of design.md section 3.
 struct PairedInput<'a> {
     data: &'a [u32],
     /// Feature pairs (`ceil(C / 2)`).
@@ -386,36 +400,53 @@ struct PairedInput<'a> {
     pw: usize,
     /// Positions of one pair's plane.
     plane: usize,
-    /// Output positions computed: `h * pw` rounded up to a whole number of strips.
+    /// Output positions computed: `rows * pw` rounded up to a whole number of strips.
     n: usize,
 }
 
 impl<'a> PairedInput<'a> {
-    /// Widen `input` into `buf` (whose old contents are dropped) and describe it.
-    fn new(input: &Tensor3<u8>, buf: &'a mut Vec<u32>) -> Self {
+    /// Widen rows `y0..y0 + rows` of `input` (and the rows around them) into `buf`, whose old
+    /// contents are overwritten, and describe them.
+    fn band(input: &Tensor3<u8>, y0: usize, rows: usize, buf: &'a mut Vec<u32>) -> Self {
         let s = input.shape();
         let (h, w) = (s.h, s.w);
         let np = s.c.div_ceil(2);
         let pw = w + 2;
-        let n = (h * pw).div_ceil(STRIP) * STRIP;
+        let n = (rows * pw).div_ceil(STRIP) * STRIP;
         let plane = n + 2 * pw + 2;
-        buf.clear();
-        buf.resize(np * plane, 0);
-        let zeros = vec![0u8; w];
-        for p in 0..np {
+        let data = grown(buf, np * plane);
+        // Every word of the band's planes is written: image rows with their zero padding
+        // columns, zero rows past the map's edges, and the zero tail.
+        for (p, dst) in data.chunks_exact_mut(plane).enumerate() {
             let lo = input.plane(2 * p);
             let hi = (2 * p + 1 < s.c).then(|| input.plane(2 * p + 1));
-            for y in 0..h {
-                let dst = &mut buf[p * plane + (y + 1) * pw + 1..][..w];
+            let (body, tail) = dst.split_at_mut((rows + 2) * pw);
+            tail.fill(0);
+            for (r, row) in body.chunks_exact_mut(pw).enumerate() {
+                let Some(y) = (y0 + r).checked_sub(1).filter(|&y| y < h) else {
+                    row.fill(0);
+                    continue;
+                };
+                row[0] = 0;
+                row[pw - 1] = 0;
+                let dst = &mut row[1..pw - 1];
                 let a = &lo[y * w..][..w];
-                let b = hi.map_or(&zeros[..], |hi| &hi[y * w..][..w]);
-                for ((d, &a), &b) in dst.iter_mut().zip(a).zip(b) {
-                    *d = a as u32 | (b as u32) << 16;
+                match hi {
+                    Some(hi) => {
+                        for ((d, &a), &b) in dst.iter_mut().zip(a).zip(&hi[y * w..][..w]) {
+                            *d = a as u32 | (b as u32) << 16;
+                        }
+                    }
+                    None => {
+                        for (d, &a) in dst.iter_mut().zip(a) {
+                            *d = a as u32;
+                        }
+                    }
                 }
             }
         }
         Self {
-            data: buf,
+            data,
             np,
             pw,
             plane,
@@ -645,11 +676,22 @@ pub fn infer_any(stream: &RecordStream, image: &Tensor3<u8>) -> Result<GoldenOut
 /// layers a format change affects. A `first` past the program or an input of another shape
 /// than that layer's is an error.
 pub fn infer_from(stream: &RecordStream, first: usize, input: &Tensor3<u8>) -> Result<Vec<Fmap>> {
+    let layers = program_part(first..Network::inhand().layers().len(), input)?;
+    Ok(run(stream, layers, input))
+}
+
+/// Layers `range` of the program, which must be non-empty and take `input`'s shape.
+fn program_part(range: std::ops::Range<usize>, input: &Tensor3<u8>) -> Result<&'static [Layer]> {
     let all = Network::inhand().layers();
-    let Some(layers) = all.get(first..).filter(|l| !l.is_empty()) else {
+    let Some(layers) = all.get(range.clone()).filter(|l| !l.is_empty()) else {
         return Err(QuantError::Shape {
-            what: "golden model start layer",
-            detail: format!("layer {first} of a program of {} layers", all.len()),
+            what: "golden model layers",
+            detail: format!(
+                "layers {}..{} of a program of {} layers",
+                range.start,
+                range.end,
+                all.len()
+            ),
         });
     };
     if input.shape() != layers[0].input {
@@ -663,7 +705,7 @@ pub fn infer_from(stream: &RecordStream, first: usize, input: &Tensor3<u8>) -> R
             ),
         });
     }
-    Ok(run(stream, layers, input))
+    Ok(layers)
 }
 
 /// The golden model with the buffers it keeps between inferences: [`Golden::infer_into`]
@@ -702,6 +744,40 @@ impl Golden {
             &mut self.scratch,
             &mut out.layers,
         );
+        Ok(())
+    }
+
+    /// Layers `range` of the program on `input` (the output of the layer before, or the image
+    /// for layer 0) into `out`, one map per layer, reusing its maps where they fit: what
+    /// [`infer_from`] computes, stopped at `range.end`. An empty range, one past the program
+    /// or an input of another shape than its first layer takes is an error.
+    pub fn infer_layers_into(
+        &mut self,
+        stream: &RecordStream,
+        range: std::ops::Range<usize>,
+        input: &Tensor3<u8>,
+        out: &mut Vec<Fmap>,
+    ) -> Result<()> {
+        let layers = program_part(range, input)?;
+        run_into(stream, layers, input, &mut self.scratch, out);
+        Ok(())
+    }
+
+    /// [`conv_pre_activation`] into `out` (made afresh when it has not the output's shape),
+    /// with the scratch this runner keeps.
+    pub fn conv_pre_activation_into(
+        &mut self,
+        input: &Tensor3<u8>,
+        records: &[WeightRecord],
+        out: &mut Tensor3<i32>,
+    ) -> Result<()> {
+        check_lanes(input)?;
+        let s = input.shape();
+        let shape = Shape::new(records.len(), s.h, s.w);
+        if out.shape() != shape {
+            *out = Tensor3::zeros(shape);
+        }
+        conv_into(Kernel::detect(), &mut self.scratch, input, records, out);
         Ok(())
     }
 }
@@ -763,7 +839,7 @@ fn run_into(
                 }
             }
             LayerKind::MaxPool => {
-                max_pool_into(x, u8_slot(slot, Shape::new(s.c, s.h / 2, s.w / 2)));
+                max_pool_u8_into(x, u8_slot(slot, Shape::new(s.c, s.h / 2, s.w / 2)));
             }
             LayerKind::Upsample => {
                 upsample_into(x, u8_slot(slot, Shape::new(s.c, s.h * 2, s.w * 2)));
@@ -865,7 +941,7 @@ mod tests {
         fn kernels_equal_the_reference(
             seed in any::<u64>(),
             c in 0..=LANES,
-            h in 1usize..12,
+            h in 1usize..20,
             w in 1usize..40,
             cout in 0usize..14,
         ) {
@@ -894,7 +970,8 @@ mod tests {
     }
 
     /// Inferences into the maps of earlier ones (other images, other records, an output of
-    /// another shape) give exactly what fresh inferences give.
+    /// another shape) give exactly what fresh inferences give, for the whole program and for
+    /// every part of it; bad ranges and inputs are refused.
     #[test]
     fn inference_into_reused_maps_equals_a_fresh_one() {
         let input = Network::inhand().input();
@@ -906,7 +983,54 @@ mod tests {
             let (image, _) = case(100 + seed, input, 0);
             let stream = stream(10 * seed);
             golden.infer_into(&stream, &image, &mut out).unwrap();
-            assert_eq!(out, infer(&stream, &image).unwrap(), "seed {seed}");
+            let fresh = infer(&stream, &image).unwrap();
+            assert_eq!(out, fresh, "seed {seed}");
+            // Every part of the program from the kept maps, and each convolution's
+            // pre-activations, through the same runner and maps.
+            let n = fresh.layers.len();
+            let mut part = Vec::new();
+            for first in 0..n {
+                let input = match first {
+                    0 => &image,
+                    _ => match &fresh.layers[first - 1] {
+                        Fmap::U8(t) => t,
+                        Fmap::I8(_) => unreachable!("only the last layer is i8"),
+                    },
+                };
+                for end in first + 1..=n {
+                    golden
+                        .infer_layers_into(&stream, first..end, input, &mut part)
+                        .unwrap();
+                    assert_eq!(part, fresh.layers[first..end], "layers {first}..{end}");
+                }
+                assert_eq!(
+                    infer_from(&stream, first, input).unwrap(),
+                    fresh.layers[first..]
+                );
+                if let LayerKind::Conv { index, .. } = Network::inhand().layers()[first].kind {
+                    let mut pre = Tensor3::zeros(Shape::new(1, 2, 3));
+                    let records = stream.conv(index);
+                    golden
+                        .conv_pre_activation_into(input, records, &mut pre)
+                        .unwrap();
+                    assert_eq!(pre, conv_pre_activation_reference(input, records).unwrap());
+                }
+            }
+            assert!(
+                golden
+                    .infer_layers_into(&stream, 3..3, &image, &mut part)
+                    .is_err()
+            );
+            assert!(
+                golden
+                    .infer_layers_into(&stream, 0..10, &image, &mut part)
+                    .is_err()
+            );
+            assert!(
+                golden
+                    .infer_layers_into(&stream, 1..2, &image, &mut part)
+                    .is_err()
+            );
         }
     }
 

@@ -21,17 +21,15 @@
 //! quantized weights for any u8 input) are never chosen; when no format of a layer meets them,
 //! quantization is refused with an error that names the layer.
 
-use std::sync::Arc;
-
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{QuantError, Result};
 use crate::fixed::{ConvFormat, F_INPUT, Formats, ParamSaturation, QuantizedNetwork};
-use crate::float::{self, FloatWeights};
-use crate::golden::{self, Fmap};
+use crate::float::{Float, FloatOutputs, FloatWeights};
+use crate::golden::{Fmap, Golden};
 use crate::image::Sample;
-use crate::network::Network;
+use crate::network::{Network, Shape};
 use crate::record::{MAX_BIAS_SHIFT, MAX_OUT_SHIFT};
 use crate::tensor::Tensor3;
 
@@ -221,6 +219,21 @@ fn range(values: &[f32]) -> [f32; 2] {
         })
 }
 
+/// One worker's float reference and the maps it writes into, reused image after image.
+struct FloatWorker {
+    float: Float,
+    out: FloatOutputs,
+}
+
+impl Default for FloatWorker {
+    fn default() -> Self {
+        Self {
+            float: Float::new(),
+            out: FloatOutputs { layers: Vec::new() },
+        }
+    }
+}
+
 /// What calibration keeps of one image's float32 inference.
 struct FloatSummary {
     /// Output range of each convolution (after its ReLU).
@@ -229,31 +242,10 @@ struct FloatSummary {
     logits: Tensor3<f32>,
 }
 
-/// Whether an evaluation keeps the output of `layer`: the input of a convolution after the
-/// first (a refinement re-runs the program from there, and the report counts each
-/// convolution's saturation on its input) or the logits.
-fn kept(layer: usize) -> bool {
-    let net = Network::inhand();
-    layer + 1 == net.layers().len() || net.convs().iter().any(|c| c.layer == layer + 1)
-}
-
-/// The kept outputs of layers `first..` (`None` for the others), shared by every evaluation
-/// that re-runs only later layers.
-fn keep(first: usize, maps: Vec<Fmap>) -> impl Iterator<Item = Option<Arc<Fmap>>> {
-    maps.into_iter()
-        .enumerate()
-        .map(move |(k, m)| kept(first + k).then(|| Arc::new(m)))
-}
-
-/// One image's layer outputs, `Some` for the layers [`kept`] keeps.
-type KeptOutputs = Vec<Option<Arc<Fmap>>>;
-
-/// Everything one evaluation of candidate formats produces on the calibration set.
+/// What one evaluation of candidate formats yields on the calibration set.
 struct Evaluation {
     network: QuantizedNetwork,
     saturation: [ParamSaturation; 5],
-    /// Per image, the outputs [`kept`] keeps.
-    outputs: Vec<KeptOutputs>,
     counts: MaskCounts,
     /// Mean squared difference of the dequantized logits from the float logits.
     logit_mse: f64,
@@ -262,6 +254,23 @@ struct Evaluation {
 impl Evaluation {
     fn better_than(&self, o: &Evaluation) -> bool {
         (self.counts.agree, -self.logit_mse) > (o.counts.agree, -o.logit_mse)
+    }
+}
+
+/// One worker's golden model and the maps it writes into, reused image after image.
+#[derive(Default)]
+struct Worker {
+    golden: Golden,
+    maps: Vec<Fmap>,
+    /// Each convolution's pre-activations.
+    pre: Vec<Tensor3<i32>>,
+}
+
+/// The logit map, the last of `maps`.
+fn logits_of(maps: &[Fmap]) -> &Tensor3<i8> {
+    match maps.last() {
+        Some(Fmap::I8(t)) => t,
+        _ => unreachable!("the last layer is the logit"),
     }
 }
 
@@ -274,49 +283,31 @@ struct Calibration<'a> {
 }
 
 impl Calibration<'_> {
-    /// Quantize with `formats` and run the golden model, re-using `base` outputs for the layers
-    /// before `first_layer`. `None` when the formats break design.md section 3.
+    /// Quantize with `formats` and run the golden model from layer `first` on `starts` (per
+    /// image, the output of layer `first - 1` under the formats before; the images when
+    /// `first` is 0). `None` when the formats break design.md section 3. Each worker thread
+    /// keeps one golden model and its maps; only the mask counts and the squared logit error
+    /// of each image are kept, and folded in image order.
     fn evaluate(
         &self,
         formats: Formats,
-        first_layer: usize,
-        base: Option<&Evaluation>,
+        first: usize,
+        starts: &[Tensor3<u8>],
     ) -> Option<Evaluation> {
         let (network, saturation) =
             QuantizedNetwork::from_float(self.weights, formats, self.threshold).ok()?;
         let f_o = formats.f_out[4];
-        let results: Vec<(KeptOutputs, MaskCounts, f64)> = self
+        let end = Network::inhand().layers().len();
+        let results: Vec<(MaskCounts, f64)> = self
             .samples
             .par_iter()
             .enumerate()
-            .map(|(i, s)| {
-                let outputs: KeptOutputs = match (first_layer, base) {
-                    (0, _) | (_, None) => keep(
-                        0,
-                        golden::infer(&network.stream, &s.image)
-                            .expect("the float reference checked every image's shape")
-                            .layers,
-                    )
-                    .collect(),
-                    (first, Some(b)) => {
-                        let prev = &b.outputs[i];
-                        let input = match prev[first - 1].as_deref() {
-                            Some(Fmap::U8(t)) => t,
-                            _ => unreachable!("the input of every convolution is kept"),
-                        };
-                        let mut out = prev[..first].to_vec();
-                        out.extend(keep(
-                            first,
-                            golden::infer_from(&network.stream, first, input)
-                                .expect("layer outputs of the same program"),
-                        ));
-                        out
-                    }
-                };
-                let logits = match outputs.last().and_then(Option::as_deref) {
-                    Some(Fmap::I8(t)) => t,
-                    _ => unreachable!("the last layer is the logit"),
-                };
+            .map_init(Worker::default, |w, (i, s)| {
+                let input = if first == 0 { &s.image } else { &starts[i] };
+                w.golden
+                    .infer_layers_into(&network.stream, first..end, input, &mut w.maps)
+                    .expect("layer outputs of the same program");
+                let logits = logits_of(&w.maps);
                 let mask: Vec<bool> = logits.data().iter().map(|&v| v > self.threshold).collect();
                 let counts = MaskCounts::of(&mask, &self.reference_masks[i]);
                 let scale = 2f64.powi(-f_o);
@@ -326,26 +317,57 @@ impl Calibration<'_> {
                     .zip(self.float_logits[i].data())
                     .map(|(&q, &f)| (q as f64 * scale - f as f64).powi(2))
                     .sum();
-                (outputs, counts, se)
+                (counts, se)
             })
             .collect();
         let mut counts = MaskCounts::default();
         let mut se = 0.0;
-        let mut outputs = Vec::with_capacity(results.len());
-        for (o, c, e) in results {
+        for (c, e) in results {
             counts = counts + c;
             se += e;
-            outputs.push(o);
         }
         let logit_mse = se / counts.total.max(1) as f64;
         Some(Evaluation {
             network,
             saturation,
-            outputs,
             counts,
             logit_mse,
         })
     }
+
+    /// Per image, the output of layer `to - 1` under `network`, run from layer `from` on
+    /// `starts` (as [`Calibration::evaluate`] takes them), written over `starts`.
+    fn advance(
+        &self,
+        network: &QuantizedNetwork,
+        from: usize,
+        to: usize,
+        starts: &mut Vec<Tensor3<u8>>,
+    ) {
+        if from == 0 {
+            *starts = self.samples.iter().map(|s| s.image.clone()).collect();
+        }
+        starts
+            .par_iter_mut()
+            .for_each_init(Worker::default, |w, start| {
+                w.golden
+                    .infer_layers_into(&network.stream, from..to, start, &mut w.maps)
+                    .expect("layer outputs of the same program");
+                *start = match w.maps.pop() {
+                    Some(Fmap::U8(t)) => t,
+                    _ => unreachable!("the input of every convolution is a u8 map"),
+                };
+            });
+    }
+}
+
+/// What the report counts on one image under the chosen formats.
+#[derive(Default)]
+struct ImageTally {
+    saturated: [u64; 5],
+    outputs: [u64; 5],
+    agreement: MaskCounts,
+    float: MaskCounts,
 }
 
 /// Range-derived initial formats (step 2).
@@ -394,23 +416,26 @@ pub fn quantize(
     // mask and the logits.
     let float_outputs: Vec<FloatSummary> = samples
         .par_iter()
-        .map(|s| {
-            let o = float::infer(weights, &s.image).map_err(|e| match e {
-                QuantError::Shape { what, detail } => QuantError::Image {
-                    path: s.path.clone(),
-                    detail: format!("{what}: {detail}"),
-                },
-                e @ QuantError::ActivationOverflow { .. } => QuantError::Calibration {
-                    path: s.path.clone(),
-                    error: Box::new(e),
-                },
-                e => e,
-            });
+        .map_init(FloatWorker::default, |w, s| {
+            let o = w
+                .float
+                .infer_into(weights, &s.image, &mut w.out)
+                .map_err(|e| match e {
+                    QuantError::Shape { what, detail } => QuantError::Image {
+                        path: s.path.clone(),
+                        detail: format!("{what}: {detail}"),
+                    },
+                    e @ QuantError::ActivationOverflow { .. } => QuantError::Calibration {
+                        path: s.path.clone(),
+                        error: Box::new(e),
+                    },
+                    e => e,
+                });
             progress.step();
-            o.map(|o| FloatSummary {
-                ranges: convs.map(|spec| range(o.layers[spec.layer].data())),
-                mask: o.mask(),
-                logits: o.layers.into_iter().last().expect("nine layers"),
+            o.map(|()| FloatSummary {
+                ranges: convs.map(|spec| range(w.out.layers[spec.layer].data())),
+                mask: w.out.mask(),
+                logits: w.out.logits().clone(),
             })
         })
         .collect::<Result<_>>()?;
@@ -448,16 +473,23 @@ pub fn quantize(
     QuantizedNetwork::from_float(weights, initial, options.threshold)?;
     progress.stage("fixed-point evaluation", 1);
     let mut best = cal
-        .evaluate(initial, 0, None)
+        .evaluate(initial, 0, &[])
         .expect("initial formats were checked");
     progress.step();
     let initial_pixel_accuracy = best.counts.metrics().pixel_accuracy;
 
-    // Step 3: refinement, layer by layer.
+    // Step 3: refinement, layer by layer. A change of convolution `i`'s formats changes no
+    // layer before it, so every candidate re-runs the program from its input, which is kept
+    // per image (under the best formats so far) and moved on to the next convolution's input
+    // once the three tensors of `i` are chosen.
     let mut refinement = Vec::new();
     if options.refine {
         progress.stage("refining formats", 5 * 3 * 2);
+        let mut starts: Vec<Tensor3<u8>> = Vec::new();
         for (i, spec) in convs.iter().enumerate() {
+            if i > 0 {
+                cal.advance(&best.network, convs[i - 1].layer, spec.layer, &mut starts);
+            }
             for tensor in ["f_w", "f_b", "f_out"] {
                 let current = best.network.formats;
                 let mut chosen: Option<(i32, Evaluation)> = None;
@@ -472,7 +504,7 @@ pub fn quantize(
                     let value = *slot;
                     let valid = (0..5).all(|k| cand.conv(k).check(convs[k].name).is_ok());
                     let eval = if valid {
-                        cal.evaluate(cand, spec.layer, Some(&best))
+                        cal.evaluate(cand, spec.layer, &starts)
                     } else {
                         None
                     };
@@ -506,49 +538,72 @@ pub fn quantize(
         }
     }
 
-    // The report.
+    // The report: one more run of the chosen network per image, counting each convolution's
+    // saturation on its pre-activations and the mask agreements (integers: any order gives
+    // the same sums).
+    progress.stage("saturation counts", samples.len() as u64);
+    let net = &best.network;
+    let end = Network::inhand().layers().len();
+    let per_image: Vec<ImageTally> = samples
+        .par_iter()
+        .enumerate()
+        .map_init(Worker::default, |w, (i, s)| {
+            w.golden
+                .infer_layers_into(&net.stream, 0..end, &s.image, &mut w.maps)
+                .expect("the float reference checked every image's shape");
+            let mut t = ImageTally::default();
+            for (k, spec) in convs.iter().enumerate() {
+                let input = if spec.layer == 0 {
+                    &s.image
+                } else {
+                    match &w.maps[spec.layer - 1] {
+                        Fmap::U8(t) => t,
+                        Fmap::I8(_) => unreachable!("the input of every convolution is u8"),
+                    }
+                };
+                if w.pre.len() <= k {
+                    w.pre.push(Tensor3::zeros(Shape::new(0, 0, 0)));
+                }
+                let pre = &mut w.pre[k];
+                w.golden
+                    .conv_pre_activation_into(input, net.stream.conv(k), pre)
+                    .expect("the program's maps have at most LANES features");
+                let (lo, hi) = if spec.relu {
+                    (i32::MIN, 255)
+                } else {
+                    (-128, 127)
+                };
+                t.saturated[k] = pre.data().iter().filter(|&&v| v < lo || v > hi).count() as u64;
+                t.outputs[k] = pre.data().len() as u64;
+            }
+            let fixed_mask: Vec<bool> = logits_of(&w.maps)
+                .data()
+                .iter()
+                .map(|&v| v > options.threshold)
+                .collect();
+            t.agreement = MaskCounts::of(&fixed_mask, &float_masks[i]);
+            if ground_truth {
+                t.float = MaskCounts::of(&float_masks[i], &cal.reference_masks[i]);
+            }
+            progress.step();
+            t
+        })
+        .collect();
     let mut float_counts = MaskCounts::default();
     let mut agreement = MaskCounts::default();
-    for (i, out) in best.outputs.iter().enumerate() {
-        let fixed_mask: Vec<bool> = match out.last().and_then(Option::as_deref) {
-            Some(Fmap::I8(t)) => t.data().iter().map(|&v| v > options.threshold).collect(),
-            _ => unreachable!("the last layer is the logit"),
-        };
-        agreement = agreement + MaskCounts::of(&fixed_mask, &float_masks[i]);
-        if ground_truth {
-            float_counts = float_counts + MaskCounts::of(&float_masks[i], &cal.reference_masks[i]);
+    let (mut saturated, mut outputs) = ([0u64; 5], [0u64; 5]);
+    for t in &per_image {
+        agreement = agreement + t.agreement;
+        float_counts = float_counts + t.float;
+        for k in 0..5 {
+            saturated[k] += t.saturated[k];
+            outputs[k] += t.outputs[k];
         }
     }
-    progress.stage("saturation counts", convs.len() as u64);
     let mut layers = Vec::with_capacity(5);
     for (i, spec) in convs.iter().enumerate() {
         let fmt = best.network.formats.conv(i);
         let records = best.network.stream.conv(i);
-        let (lo, hi) = if spec.relu {
-            (i32::MIN, 255)
-        } else {
-            (-128, 127)
-        };
-        // Counts per image, added in image order (integers: any order gives the same sums).
-        let (saturated, outputs) = samples
-            .par_iter()
-            .zip(&best.outputs)
-            .map(|(s, out)| {
-                let input = if spec.layer == 0 {
-                    &s.image
-                } else {
-                    match out[spec.layer - 1].as_deref() {
-                        Some(Fmap::U8(t)) => t,
-                        _ => unreachable!("the input of every convolution is kept"),
-                    }
-                };
-                let pre = golden::conv_pre_activation(input, records)
-                    .expect("the program's maps have at most LANES features");
-                let saturated = pre.data().iter().filter(|&&v| v < lo || v > hi).count() as u64;
-                (saturated, pre.data().len() as u64)
-            })
-            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
-        progress.step();
         let p = weights.conv(i);
         layers.push(LayerReport {
             name: spec.name.into(),
@@ -560,8 +615,8 @@ pub fn quantize(
             activation_range: act[i],
             weights_saturated: best.saturation[i].weights,
             biases_saturated: best.saturation[i].biases,
-            outputs_saturated: saturated,
-            outputs,
+            outputs_saturated: saturated[i],
+            outputs: outputs[i],
             accumulator_bound: records
                 .iter()
                 .map(|r| r.accumulator_bound())

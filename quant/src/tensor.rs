@@ -132,6 +132,35 @@ pub(crate) fn max_pool_into<T: Copy + PartialOrd>(input: &Tensor3<T>, out: &mut 
     }
 }
 
+/// [`max_pool_into`] for u8 maps, whose maximum does not depend on the order of the
+/// comparisons: the larger of the two rows first (a whole row at a time, which vectorises),
+/// then the larger of each pair of columns.
+pub(crate) fn max_pool_u8_into(input: &Tensor3<u8>, out: &mut Tensor3<u8>) {
+    let s = input.shape();
+    let out_shape = Shape::new(s.c, s.h / 2, s.w / 2);
+    assert_eq!(out.shape, out_shape, "the pooled shape");
+    let (ow, w) = (out_shape.w, s.w);
+    if ow == 0 {
+        return;
+    }
+    let mut rows = vec![0u8; 2 * ow];
+    let mut outs = out.data.chunks_exact_mut(ow);
+    for c in 0..s.c {
+        let plane = input.plane(c);
+        for y in 0..out_shape.h {
+            let top = &plane[2 * y * w..][..2 * ow];
+            let bottom = &plane[(2 * y + 1) * w..][..2 * ow];
+            for ((m, &t), &b) in rows.iter_mut().zip(top).zip(bottom) {
+                *m = t.max(b);
+            }
+            let dst = outs.next().expect("one output row per pair of input rows");
+            for (d, pair) in dst.iter_mut().zip(rows.chunks_exact(2)) {
+                *d = pair[0].max(pair[1]);
+            }
+        }
+    }
+}
+
 /// 2x2 max pooling computed value by value: the reference [`max_pool`] is tested against.
 pub fn max_pool_reference<T: Copy + PartialOrd>(input: &Tensor3<T>) -> Tensor3<T> {
     let s = input.shape();
@@ -227,9 +256,9 @@ mod tests {
             ..proptest::prelude::ProptestConfig::default()
         })]
 
-        /// The row-wise pooling and upsampling equal the value-by-value references on any
-        /// shape (odd heights and widths, empty maps), for u8 and for f32 with signed zeros
-        /// (compared as bits: which of two equal values is kept counts).
+        /// The row-wise pooling (generic and u8) and upsampling equal the value-by-value
+        /// references on any shape (odd heights and widths, empty maps), for u8 and for f32
+        /// with signed zeros (compared as bits: which of two equal values is kept counts).
         #[test]
         fn pool_and_upsample_equal_the_references(
             c in 0usize..4,
@@ -252,6 +281,9 @@ mod tests {
             let f = Tensor3::from_vec(shape, f).unwrap();
             let bits = |t: &Tensor3<f32>| t.data().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
             proptest::prop_assert_eq!(max_pool(&u), max_pool_reference(&u));
+            let mut fast = Tensor3::zeros(Shape::new(c, h / 2, w / 2));
+            max_pool_u8_into(&u, &mut fast);
+            proptest::prop_assert_eq!(fast, max_pool_reference(&u));
             proptest::prop_assert_eq!(upsample(&u), upsample_reference(&u));
             proptest::prop_assert_eq!(bits(&max_pool(&f)), bits(&max_pool_reference(&f)));
             proptest::prop_assert_eq!(bits(&upsample(&f)), bits(&upsample_reference(&f)));
