@@ -211,12 +211,61 @@ fn fractional_length(max_abs: f64, bits: i32, signed: bool, cap: i32) -> i32 {
     (bits - ceil_log2(max_abs) - signed as i32).min(cap)
 }
 
+/// `[min, max]` of `values` folded in order with `f32::min` / `f32::max` (`[inf, -inf]` for
+/// none): the reference [`range_fast`] is tested against.
 fn range(values: &[f32]) -> [f32; 2] {
     values
         .iter()
         .fold([f32::INFINITY, f32::NEG_INFINITY], |[lo, hi], &v| {
             [lo.min(v), hi.max(v)]
         })
+}
+
+/// Lanes of [`range_fast`].
+const RANGE_LANES: usize = 16;
+
+/// [`range`] in [`RANGE_LANES`] independent lanes (which vectorise), then across them. The
+/// minimum and maximum of finite values and infinities do not depend on the order of the
+/// comparisons except for the sign of a zero: so the lanes also note whether `0.0` and `-0.0`
+/// occur, a zero bound takes the sign of the zeros when they all have one, and when both occur
+/// the in-order fold decides. NaNs are skipped, as `f32::min` and `f32::max` skip them.
+fn range_fast(values: &[f32]) -> [f32; 2] {
+    let mut lo = [f32::INFINITY; RANGE_LANES];
+    let mut hi = [f32::NEG_INFINITY; RANGE_LANES];
+    let mut pos_zero = [false; RANGE_LANES];
+    let mut neg_zero = [false; RANGE_LANES];
+    let mut lane = |l: usize, v: f32| {
+        lo[l] = if v < lo[l] { v } else { lo[l] };
+        hi[l] = if v > hi[l] { v } else { hi[l] };
+        pos_zero[l] |= v.to_bits() == 0;
+        neg_zero[l] |= v.to_bits() == (-0.0f32).to_bits();
+    };
+    let mut chunks = values.chunks_exact(RANGE_LANES);
+    for c in &mut chunks {
+        for (l, &v) in c.iter().enumerate() {
+            lane(l, v);
+        }
+    }
+    for (l, &v) in chunks.remainder().iter().enumerate() {
+        lane(l, v);
+    }
+    let lo = lo
+        .into_iter()
+        .fold(f32::INFINITY, |a, v| if v < a { v } else { a });
+    let hi = hi
+        .into_iter()
+        .fold(f32::NEG_INFINITY, |a, v| if v > a { v } else { a });
+    let (pos, neg) = (pos_zero.contains(&true), neg_zero.contains(&true));
+    let signed = |bound: f32| match (bound == 0.0, pos, neg) {
+        (false, _, _) => Some(bound),
+        (true, true, false) => Some(0.0),
+        (true, false, true) => Some(-0.0),
+        _ => None,
+    };
+    match (signed(lo), signed(hi)) {
+        (Some(lo), Some(hi)) => [lo, hi],
+        _ => range(values),
+    }
 }
 
 /// One worker's float reference and the maps it writes into, reused image after image.
@@ -433,7 +482,7 @@ pub fn quantize(
                 });
             progress.step();
             o.map(|()| FloatSummary {
-                ranges: convs.map(|spec| range(w.out.layers[spec.layer].data())),
+                ranges: convs.map(|spec| range_fast(w.out.layers[spec.layer].data())),
                 mask: w.out.mask(),
                 logits: w.out.logits().clone(),
             })
@@ -639,4 +688,49 @@ pub fn quantize(
         layers,
     };
     Ok((best.network, report))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    use proptest::prelude::*;
+
+    /// Values with many zeros of both signs, infinities and NaNs among ordinary ones.
+    fn value() -> impl Strategy<Value = f32> {
+        prop_oneof![
+            Just(0.0f32),
+            Just(-0.0f32),
+            Just(f32::INFINITY),
+            Just(f32::NEG_INFINITY),
+            Just(f32::NAN),
+            -4.0f32..4.0,
+            (0u32..4).prop_map(|v| v as f32),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig {
+            cases: 2000,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0x4a4e),
+            ..ProptestConfig::default()
+        })]
+
+        /// The lane-wise range equals the in-order fold bit for bit (the sign of zero bounds
+        /// included) on any length, lane remainders and empty slices among them.
+        #[test]
+        fn fast_range_equals_the_fold(
+            values in proptest::collection::vec(value(), 0..80),
+            non_negative in any::<bool>(),
+        ) {
+            // Half the cases are ReLU outputs: no negative values, so the lower bound is zero.
+            let values: Vec<f32> = if non_negative {
+                values.into_iter().filter(|v| !(*v < 0.0)).collect()
+            } else {
+                values
+            };
+            let bits = |r: [f32; 2]| r.map(f32::to_bits);
+            prop_assert_eq!(bits(range_fast(&values)), bits(range(&values)), "{:?}", values);
+        }
+    }
 }
