@@ -725,7 +725,7 @@ mod tests {
         ) {
             // Half the cases are ReLU outputs: no negative values, so the lower bound is zero.
             let values: Vec<f32> = if non_negative {
-                values.into_iter().filter(|v| !(*v < 0.0)).collect()
+                values.into_iter().filter(|v| v.is_nan() || *v >= 0.0).collect()
             } else {
                 values
             };
