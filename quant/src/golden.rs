@@ -683,6 +683,12 @@ pub fn infer_from(stream: &RecordStream, first: usize, input: &Tensor3<u8>) -> R
 /// Layers `range` of the program, which must be non-empty and take `input`'s shape.
 fn program_part(range: std::ops::Range<usize>, input: &Tensor3<u8>) -> Result<&'static [Layer]> {
     let all = Network::inhand().layers();
+    if range.start >= all.len() {
+        return Err(QuantError::Shape {
+            what: "golden model start layer",
+            detail: format!("layer {} of a program of {} layers", range.start, all.len()),
+        });
+    }
     let Some(layers) = all.get(range.clone()).filter(|l| !l.is_empty()) else {
         return Err(QuantError::Shape {
             what: "golden model layers",
