@@ -3,13 +3,18 @@
 //! per-frame time of `CameraSide::process` (detection + tracking + lifting + features) as
 //! p50/p99 over the run, for a particle count.
 //!
+//! With `trace`, every stretch of frames in which a visible marker's error is 5 mm or more (or
+//! it has no estimate) is printed with its worst frame: the tracker's state, the image error
+//! and the depth error at that frame, and which true marker lies nearest the track (another
+//! marker's name there is an association swap).
+//!
 //! `cargo run --release -p inhand-teleop-lwr --example camera_runs -- [particles] [nn] [detail]
-//! [power|pinch|tripod]...`
+//! [trace] [seeds=A-B] [clutter=N] [power|pinch|tripod]...`
 
 use std::time::Instant;
 
 use inhand_teleop::operator::Profile;
-use inhand_teleop_lwr::camera::{CameraConfig, CameraSide, MARKER_NAMES, MARKERS};
+use inhand_teleop_lwr::camera::{CameraConfig, CameraSide, Intrinsics, MARKER_NAMES, MARKERS};
 use inhand_teleop_lwr::eval::{Scored, evaluate, mean_sd, quantile};
 use inhand_teleop_lwr::recording::Reference;
 use inhand_teleop_lwr::scene::{FPS, GT_HZ, Scenario, Scene, SceneConfig};
@@ -23,6 +28,20 @@ fn main() {
         .unwrap_or(100usize);
     let nn = args.iter().any(|a| a == "nn");
     let detail = args.iter().any(|a| a == "detail");
+    let trace = args.iter().any(|a| a == "trace");
+    let value = |key: &str| {
+        args.iter()
+            .find_map(|a| a.strip_prefix(key).map(str::to_string))
+    };
+    let seeds = value("seeds=")
+        .and_then(|r| {
+            let (a, b) = r.split_once('-')?;
+            Some(a.parse::<u64>().ok()?..=b.parse::<u64>().ok()?)
+        })
+        .unwrap_or(1..=3);
+    let clutter = value("clutter=")
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(5u32);
     let mut cfg = CameraConfig::default();
     cfg.tracker.particles = particles;
     if nn {
@@ -40,10 +59,11 @@ fn main() {
         }
         let (mut under, mut sw, mut p99s, mut maxs, mut wmax) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for seed in 1..=3u64 {
+        let (mut means, mut tipm, mut mcpm) = (Vec::new(), Vec::new(), Vec::new());
+        for seed in seeds.clone() {
             let scene = Scene::new(SceneConfig {
                 scenario,
-                clutter: 5,
+                clutter,
                 seed,
                 profile: Profile::builtin("adult_m").unwrap(),
             })
@@ -90,6 +110,9 @@ fn main() {
                 quantile(&ts, 0.99),
                 flex_end
             );
+            if trace {
+                trace_run(&scored, &e.errors, scene.intrinsics());
+            }
             if detail {
                 for j in 0..MARKERS {
                     let errs: Vec<(usize, f64)> = e
@@ -121,6 +144,9 @@ fn main() {
             p99s.push(m.p99_mm);
             maxs.push(m.max_mm);
             wmax.push(wrist_max);
+            means.push(m.mean_mm);
+            tipm.push(m.tip_mean_mm);
+            mcpm.push(m.mcp_mean_mm);
             all_times.extend(times);
         }
         let f = |v: &[f64]| {
@@ -128,11 +154,14 @@ fn main() {
             format!("{m:.2} +- {s:.2}")
         };
         println!(
-            "{:6} mean+-SD: under_5mm % {} | p99 {} | max {} | wrist max {} | switches {}",
+            "{:6} mean+-SD: under_5mm % {} | mean {} | p99 {} | max {} | tip {} | mcp {} | wrist max {} | switches {}",
             scenario.name(),
             f(&under),
+            f(&means),
             f(&p99s),
             f(&maxs),
+            f(&tipm),
+            f(&mcpm),
             f(&wmax),
             f(&sw)
         );
@@ -144,4 +173,54 @@ fn main() {
         quantile(&all_times, 0.99),
         all_times.last().copied().unwrap_or(0.0)
     );
+}
+
+/// Every stretch of bad frames per marker, with its worst frame taken apart.
+fn trace_run(scored: &[Scored], errors: &[[Option<f64>; MARKERS]], intr: &Intrinsics) {
+    for j in 0..MARKERS {
+        let bad = |k: usize| {
+            scored[k].visible[j] && errors[k][j].is_none_or(|e| e >= 5.0)
+        };
+        let mut k = 0;
+        while k < scored.len() {
+            if !bad(k) {
+                k += 1;
+                continue;
+            }
+            let start = k;
+            while k < scored.len() && bad(k) {
+                k += 1;
+            }
+            let worst = (start..k)
+                .max_by(|&a, &b| {
+                    let e = |i: usize| errors[i][j].unwrap_or(-1.0);
+                    e(a).total_cmp(&e(b))
+                })
+                .unwrap_or(start);
+            let s = &scored[worst];
+            let m = &s.out.markers[j];
+            let truth_px: Vec<[f64; 2]> = s.truth_m.iter().map(|p| intr.project(*p)).collect();
+            let (near, near_px) = (0..MARKERS)
+                .map(|g| {
+                    let d = (truth_px[g][0] - m.pixel[0]).hypot(truth_px[g][1] - m.pixel[1]);
+                    (g, d)
+                })
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .unwrap_or((j, 0.0));
+            let own_px = (truth_px[j][0] - m.pixel[0]).hypot(truth_px[j][1] - m.pixel[1]);
+            let dz = m
+                .position_m
+                .map(|p| format!("{:+.1}", (p[2] - s.truth_m[j][2]) * 1000.0))
+                .unwrap_or_else(|| "-".into());
+            println!(
+                "    {:11} frames {start}-{} ({} bad) worst {worst}: err {} state {:?} image err {own_px:.1} px dz {dz} mm nearest truth {} at {near_px:.1} px",
+                MARKER_NAMES[j],
+                k - 1,
+                k - start,
+                errors[worst][j].map_or("none".to_string(), |e| format!("{e:.1} mm")),
+                m.state,
+                MARKER_NAMES[near],
+            );
+        }
+    }
 }
