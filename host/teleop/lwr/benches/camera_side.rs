@@ -94,6 +94,38 @@ fn bench(c: &mut Criterion) {
             side.process(&fs[k]).unwrap()
         })
     });
+    // Detection + tracking + lifting + features per frame against the particle count: a
+    // camera side warmed up to frame 299 runs the next 30 frames in order (time per sequence;
+    // divide by 30 for a frame). The p99 per frame is printed by the `camera_runs` example.
+    let seq: Vec<Frame> = (300..330).map(|k| s.frame(k).0).collect();
+    let counts = [25usize, 50, 100, 200];
+    let mut sides: Vec<CameraSide> = counts
+        .iter()
+        .map(|&n| {
+            let mut cfg = CameraConfig::default();
+            cfg.tracker.particles = n;
+            warm(&s, cfg)
+        })
+        .collect();
+    for k in 5..300 {
+        let f = s.frame(k).0;
+        for side in &mut sides {
+            side.process(&f).unwrap();
+        }
+    }
+    for (n, warm_side) in counts.iter().zip(&sides) {
+        c.bench_function(&format!("camera_side_30_frames_{n}_particles"), |b| {
+            b.iter_batched_ref(
+                || warm_side.clone(),
+                |side| {
+                    for f in &seq {
+                        side.process(f).unwrap();
+                    }
+                },
+                criterion::BatchSize::LargeInput,
+            )
+        });
+    }
     c.bench_function("render_frame", |b| {
         let mut k = 300;
         b.iter(|| {

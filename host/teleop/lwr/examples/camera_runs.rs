@@ -178,9 +178,7 @@ fn main() {
 /// Every stretch of bad frames per marker, with its worst frame taken apart.
 fn trace_run(scored: &[Scored], errors: &[[Option<f64>; MARKERS]], intr: &Intrinsics) {
     for j in 0..MARKERS {
-        let bad = |k: usize| {
-            scored[k].visible[j] && errors[k][j].is_none_or(|e| e >= 5.0)
-        };
+        let bad = |k: usize| scored[k].visible[j] && errors[k][j].is_none_or(|e| e >= 5.0);
         let mut k = 0;
         while k < scored.len() {
             if !bad(k) {

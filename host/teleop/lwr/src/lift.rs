@@ -3,8 +3,9 @@
 //! `P = Z K^-1 [u v 1]^T`; `docs/teleop/lwr.md` section 5.1).
 //!
 //! `Z` is the median of the valid depth pixels in a 5x5 window at the marker, keeping only the
-//! foreground (within 4 cm of the window's nearest reading, so that a window straddling the
-//! hand's edge does not mix in the wall) and refusing a median more than 0.15 m from the
+//! marker's own surface (within 2 cm of the centre pixel's reading; without one, within 4 cm
+//! of the window's nearest), so that a window straddling the hand's edge mixes in neither the
+//! wall nor a finger in front, and refusing a median more than 0.15 m from the
 //! wrist's depth (a background outlier). When the window has no valid reading (a hole, a
 //! reading out of range), a per-marker 1-D Kalman filter on `Z` gives its prediction for up to
 //! [`LifterConfig::max_coast_frames`] frames; after that the marker has no 3-D point (its 2-D
@@ -57,8 +58,16 @@ pub struct Lifted {
     pub source: DepthSource,
 }
 
-/// The median of the foreground valid depth readings (metres) in the `window` x `window`
-/// square at `(u, v)`, or `None` without a valid reading.
+/// The median of the valid depth readings (metres) of the marker's own surface in the
+/// `window` x `window` square at `(u, v)`, or `None` without a valid reading. The surface is
+/// the one under the centre pixel: the readings within half of `foreground_m` of it, on
+/// either side. Without a reading at the centre (a hole) it is the foreground: the readings
+/// within `foreground_m` behind the window's nearest.
+///
+/// Anchoring on the centre rather than the nearest reading matters where a nearer surface
+/// reaches into the window: on the seeded power grasps a finger lying in front of the thumb's
+/// tip covered a few pixels of its window, and the nearest-reading rule took that finger's
+/// depth, 47-70 mm in front of the marker, for four frames (the largest errors of the runs).
 pub fn window_depth(frame: &Frame, u: f64, v: f64, window: u32, foreground_m: f64) -> Option<f64> {
     let (cu, cv) = (u.round() as i64, v.round() as i64);
     let r = i64::from(window / 2);
@@ -71,9 +80,15 @@ pub fn window_depth(frame: &Frame, u: f64, v: f64, window: u32, foreground_m: f6
             }
         }
     }
-    let near = *vals.iter().min()?;
-    let limit = f64::from(near) + foreground_m * 1000.0;
-    vals.retain(|&d| f64::from(d) <= limit);
+    let centre = frame.depth_at(cu, cv);
+    let (lo, hi) = if centre > 0 {
+        let half = foreground_m * 500.0;
+        (f64::from(centre) - half, f64::from(centre) + half)
+    } else {
+        let near = f64::from(*vals.iter().min()?);
+        (near, near + foreground_m * 1000.0)
+    };
+    vals.retain(|&d| (lo..=hi).contains(&f64::from(d)));
     vals.sort_unstable();
     let n = vals.len();
     let mid = if n % 2 == 1 {
@@ -233,6 +248,16 @@ mod tests {
         assert_eq!(window_depth(&f, 12.0, 10.0, 5, 0.04), Some(0.905));
         let empty = flat(0);
         assert_eq!(window_depth(&empty, 12.0, 10.0, 5, 0.04), None);
+        // A nearer surface reaching into the window (six pixels of a finger 60 mm in front)
+        // does not take the marker's depth: the centre's surface does.
+        let mut f = flat(900);
+        for i in 0..6 {
+            f.depth_mm[(8 + i / 3) * 64 + 10 + i % 3] = 840;
+        }
+        assert_eq!(window_depth(&f, 12.0, 10.0, 5, 0.04), Some(0.9));
+        // With a hole at the centre the foreground (the nearest surface) is all there is.
+        f.depth_mm[10 * 64 + 12] = 0;
+        assert_eq!(window_depth(&f, 12.0, 10.0, 5, 0.04), Some(0.84));
     }
 
     #[test]
