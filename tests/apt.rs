@@ -5,7 +5,6 @@
 //! skip. Used by the HDL co-simulation (Verilator, Yosys, GTKWave) and the uHand firmware's AVR
 //! build (avr-gcc, avr-libc, binutils-avr).
 
-use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -31,26 +30,14 @@ pub enum AptError {
 
 /// Runs `apt-get ARGS` non-interactively.
 pub fn apt_get(args: &[&str]) -> Result<(), AptError> {
-    let command = format!("apt-get {}", args.join(" "));
-    let out = Command::new("apt-get")
-        .args(args)
-        .env("DEBIAN_FRONTEND", "noninteractive")
-        .output()
-        .map_err(|e| AptError::Install {
-            command: command.clone(),
-            status: "not started".into(),
-            output: e.to_string(),
-        })?;
-    if out.status.success() {
-        return Ok(());
-    }
-    let mut text = String::from_utf8_lossy(&out.stdout).into_owned();
-    text.push_str(&String::from_utf8_lossy(&out.stderr));
-    let tail: Vec<&str> = text.lines().rev().take(8).collect();
-    Err(AptError::Install {
-        command,
-        status: out.status.to_string(),
-        output: tail.into_iter().rev().collect::<Vec<_>>().join("\n"),
+    let mut command = Command::new("apt-get");
+    command.args(args).env("DEBIAN_FRONTEND", "noninteractive");
+    crate::process::run(&mut command, format!("apt-get {}", args.join(" "))).map_err(|f| {
+        AptError::Install {
+            command: f.command,
+            status: f.status,
+            output: f.output,
+        }
     })
 }
 
@@ -82,15 +69,8 @@ pub fn install_locked(
     if missing().is_empty() {
         return Ok(());
     }
-    let lock_err = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| AptError::Lock { path, source }
-    };
-    if let Some(dir) = lock_path.parent() {
-        std::fs::create_dir_all(dir).map_err(lock_err(dir))?;
-    }
-    let lock = File::create(lock_path).map_err(lock_err(lock_path))?;
-    lock.lock().map_err(lock_err(lock_path))?;
+    let _lock = crate::process::lock(lock_path)
+        .map_err(|(path, source)| AptError::Lock { path, source })?;
     let packages = missing();
     if packages.is_empty() {
         return Ok(());

@@ -5,7 +5,6 @@
 //! an error: tests that need a package fail, they never skip. When `python3 -m venv` is missing
 //! (Debian's `python3-venv` not installed) it is installed with [`crate::apt`].
 
-use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -31,25 +30,11 @@ pub enum PipError {
 }
 
 fn run(program: &Path, args: &[&str]) -> Result<(), PipError> {
-    let command = format!("{} {}", program.display(), args.join(" "));
-    let out = Command::new(program)
-        .args(args)
-        .output()
-        .map_err(|e| PipError::Command {
-            command: command.clone(),
-            status: "not started".into(),
-            output: e.to_string(),
-        })?;
-    if out.status.success() {
-        return Ok(());
-    }
-    let mut text = String::from_utf8_lossy(&out.stdout).into_owned();
-    text.push_str(&String::from_utf8_lossy(&out.stderr));
-    let tail: Vec<&str> = text.lines().rev().take(8).collect();
-    Err(PipError::Command {
-        command,
-        status: out.status.to_string(),
-        output: tail.into_iter().rev().collect::<Vec<_>>().join("\n"),
+    let shown = format!("{} {}", program.display(), args.join(" "));
+    crate::process::run(Command::new(program).args(args), shown).map_err(|f| PipError::Command {
+        command: f.command,
+        status: f.status,
+        output: f.output,
     })
 }
 
@@ -78,16 +63,8 @@ pub fn venv(dir: &Path, requirements: &[&str], modules: &[&str]) -> Result<PathB
     if imports(&py, modules) {
         return Ok(py);
     }
-    let lock_path = dir.with_extension("lock");
-    let lock_err = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| PipError::Lock { path, source }
-    };
-    if let Some(parent) = lock_path.parent() {
-        std::fs::create_dir_all(parent).map_err(lock_err(parent))?;
-    }
-    let lock = File::create(&lock_path).map_err(lock_err(&lock_path))?;
-    lock.lock().map_err(lock_err(&lock_path))?;
+    let _lock = crate::process::lock(&dir.with_extension("lock"))
+        .map_err(|(path, source)| PipError::Lock { path, source })?;
     if imports(&py, modules) {
         return Ok(py);
     }

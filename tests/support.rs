@@ -19,6 +19,7 @@
 
 pub mod apt;
 pub mod pip;
+mod process;
 
 use proptest::collection::vec;
 use proptest::prelude::*;

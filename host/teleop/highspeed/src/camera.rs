@@ -694,8 +694,8 @@ fn clear(buf: &mut [f32], [x0, y0, x1, y1]: [usize; 4]) {
     }
 }
 
-/// Distance from `p` to the segment a-b.
-fn segment_distance(a: [f32; 2], b: [f32; 2], p: [f32; 2]) -> f32 {
+/// The vector from the point of the segment a-b nearest to `p` to `p`.
+fn segment_offset(a: [f32; 2], b: [f32; 2], p: [f32; 2]) -> (f32, f32) {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let (px, py) = (p[0] - a[0], p[1] - a[1]);
     let len2 = dx * dx + dy * dy;
@@ -704,7 +704,13 @@ fn segment_distance(a: [f32; 2], b: [f32; 2], p: [f32; 2]) -> f32 {
     } else {
         0.0
     };
-    (px - t * dx).hypot(py - t * dy)
+    (px - t * dx, py - t * dy)
+}
+
+/// Distance from `p` to the segment a-b.
+fn segment_distance(a: [f32; 2], b: [f32; 2], p: [f32; 2]) -> f32 {
+    let (ex, ey) = segment_offset(a, b, p);
+    ex.hypot(ey)
 }
 
 /// Signed distance from `p` to a simple polygon's boundary: negative inside.
@@ -954,16 +960,7 @@ fn outside_distance(poly: &[[f32; 2]], p: [f32; 2]) -> f32 {
     let n = poly.len();
     let mut d2 = f32::INFINITY;
     for i in 0..n {
-        let (a, b) = (poly[i], poly[(i + 1) % n]);
-        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-        let (px, py) = (p[0] - a[0], p[1] - a[1]);
-        let len2 = dx * dx + dy * dy;
-        let t = if len2 > 0.0 {
-            ((px * dx + py * dy) / len2).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let (ex, ey) = (px - t * dx, py - t * dy);
+        let (ex, ey) = segment_offset(poly[i], poly[(i + 1) % n], p);
         d2 = d2.min(ex * ex + ey * ey);
     }
     d2.sqrt()
