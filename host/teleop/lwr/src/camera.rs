@@ -412,6 +412,49 @@ mod tests {
         assert!(hidden_tips > 0, "the tips were never out of view");
     }
 
+    /// After the release the nails come back into view while the hand has turned at the wrist;
+    /// each must be re-acquired by its own finger, so the code is back to all extended
+    /// (`docs/teleop/lwr.md` section 8.1), in each grasp.
+    #[test]
+    fn after_the_release_every_returning_nail_is_its_own_fingers_and_the_code_is_open() {
+        for scenario in [Scenario::Power, Scenario::Pinch, Scenario::Tripod] {
+            let s = Scene::new(SceneConfig {
+                scenario,
+                clutter: 5,
+                seed: 1,
+                profile: inhand_teleop::operator::Profile::builtin("adult_m").unwrap(),
+            })
+            .unwrap();
+            let mut side = CameraSide::new(CameraConfig::default(), *s.intrinsics()).unwrap();
+            let mut out = None;
+            for k in 0..=660 {
+                out = Some(side.process(&s.frame(k).0).unwrap());
+            }
+            let out = out.expect("frames ran");
+            assert_eq!(
+                out.flex.map(|f| f.code()),
+                Some(FlexBits::OPEN.code()),
+                "{} at frame 660",
+                scenario.name()
+            );
+            let (frame, visible) = s.frame(660);
+            let truth = s.truth(frame.t_s);
+            for m in 7..MARKERS {
+                if visible[m] {
+                    let want = s.intrinsics().project(truth.markers[m].centre);
+                    let got = out.markers[m].pixel;
+                    let e = (got[0] - want[0]).hypot(got[1] - want[1]);
+                    assert!(
+                        e < 3.0,
+                        "{} {} {e} px off",
+                        scenario.name(),
+                        MARKER_NAMES[m]
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn a_frame_of_the_wrong_size_is_an_error_not_a_panic() {
         let s = scene();

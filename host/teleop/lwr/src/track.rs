@@ -211,6 +211,10 @@ pub struct Tracker {
     particles: Vec<Particle>,
     /// The calibration frame's MCP-to-tip image vectors.
     tip_dir_px: [[f64; 2]; 5],
+    /// The calibration frame's wrist-to-MCP image vectors: a finger's line now is its
+    /// calibrated MCP-to-tip vector turned and scaled as its wrist-to-MCP ray has been
+    /// ([`finger_dirs`]).
+    ray_px: [[f64; 2]; 5],
     /// The largest variance of a coasting palm marker while another palm marker is measured:
     /// its gate stays within half the calibration frame's smallest palm-marker spacing.
     palm_coast_var: f64,
@@ -229,6 +233,7 @@ impl Tracker {
             cfg,
             particles: Vec::new(),
             tip_dir_px: [[0.0; 2]; 5],
+            ray_px: [[0.0; 2]; 5],
             palm_coast_var: 0.0,
             rng,
         }
@@ -254,8 +259,9 @@ impl Tracker {
             return Vec::new();
         };
         let reach = self.cfg.tip_reach;
+        let dirs = finger_dirs(&best.mean, &self.tip_dir_px, &self.ray_px);
         let ends = (0..5).map(|f| {
-            let (m, d) = (best.mean[1 + f], self.tip_dir_px[f]);
+            let (m, d) = (best.mean[1 + f], dirs[f]);
             [m[0] + reach * d[0], m[1] + reach * d[1]]
         });
         best.mean.iter().copied().chain(ends).collect()
@@ -284,6 +290,8 @@ impl Tracker {
         for f in 0..5 {
             let (m, t) = (pixels[1 + f], pixels[6 + f]);
             self.tip_dir_px[f] = [t[0] - m[0], t[1] - m[1]];
+            let w = pixels[WRIST];
+            self.ray_px[f] = [m[0] - w[0], m[1] - w[1]];
         }
         self.particles = vec![
             Particle {
@@ -322,7 +330,8 @@ impl Tracker {
                         Assoc::Sample => update_particle(p, blobs, &cfg, &reach, &mut self.rng),
                         Assoc::Map => update_particle_map(p, blobs, &cfg, &reach),
                     }
-                    reacquire_tips(p, blobs, &cfg, &self.tip_dir_px, &reach);
+                    let dirs = finger_dirs(&p.mean, &self.tip_dir_px, &self.ray_px);
+                    reacquire_tips(p, blobs, &cfg, &dirs, &reach);
                     coast_with_palm(p, &before, palm_var);
                     for j in 6..MARKERS {
                         if p.taken[j].is_none() {
@@ -526,13 +535,84 @@ fn segment_distance(y: [f64; 2], a: [f64; 2], d: [f64; 2], reach: f64) -> f64 {
     (y[0] - a[0] - t * d[0]).hypot(y[1] - a[1] - t * d[1])
 }
 
+/// Each finger's MCP-to-tip image vector now: the calibrated vector `tip_dir[f]` turned and
+/// scaled as the finger's wrist-to-MCP ray has been since the calibration (`ray[f]` then,
+/// `mean[MCP] - mean[WRIST]` now). The palm markers are tracked to about a millimetre, and the
+/// hand turning at the wrist (a release ends with the fingers some 18 deg away from their
+/// calibrated directions) turns the wrist-to-MCP rays with the fingers; the calibrated
+/// directions alone then point a nail at its neighbour's line. A degenerate ray keeps the
+/// calibrated vector.
+fn finger_dirs(
+    mean: &[[f64; 2]; MARKERS],
+    tip_dir: &[[f64; 2]; 5],
+    ray: &[[f64; 2]; 5],
+) -> [[f64; 2]; 5] {
+    std::array::from_fn(|f| {
+        let (a, d) = (ray[f], tip_dir[f]);
+        let (w, m) = (mean[WRIST], mean[1 + f]);
+        let b = [m[0] - w[0], m[1] - w[1]];
+        let aa = a[0] * a[0] + a[1] * a[1];
+        if !(aa > 1.0) {
+            return d;
+        }
+        // b / a as a complex number: the rotation and scale taking the ray then to now.
+        let c = (a[0] * b[0] + a[1] * b[1]) / aa;
+        let s = (a[0] * b[1] - a[1] * b[0]) / aa;
+        [d[0] * c - d[1] * s, d[0] * s + d[1] * c]
+    })
+}
+
+/// The joint assignment of lost fingertips to measurements: `cands[i]` lists the measurements
+/// tip `i` may take with their costs; the result takes as many pairs as possible, each
+/// measurement at most once, and among those the least total cost (exhaustive over the
+/// candidate lists: at most four tips with a few candidates each).
+fn assign_jointly(cands: &[Vec<(usize, f64)>]) -> Vec<Option<usize>> {
+    fn search(
+        i: usize,
+        cands: &[Vec<(usize, f64)>],
+        cur: &mut Vec<Option<usize>>,
+        score: (usize, f64),
+        best: &mut (usize, f64, Vec<Option<usize>>),
+    ) {
+        if i == cands.len() {
+            if score.0 > best.0 || (score.0 == best.0 && score.1 < best.1) {
+                *best = (score.0, score.1, cur.clone());
+            }
+            return;
+        }
+        for &(m, c) in &cands[i] {
+            if cur.contains(&Some(m)) {
+                continue;
+            }
+            cur.push(Some(m));
+            search(i + 1, cands, cur, (score.0 + 1, score.1 + c), best);
+            cur.pop();
+        }
+        cur.push(None);
+        search(i + 1, cands, cur, score, best);
+        cur.pop();
+    }
+    let mut best = (0, 0.0, vec![None; cands.len()]);
+    search(
+        0,
+        cands,
+        &mut Vec::with_capacity(cands.len()),
+        (0, 0.0),
+        &mut best,
+    );
+    best.2
+}
+
 /// Re-acquisition of the occluded fingertips of one particle: every measurement no marker took
-/// is scored against each finger's line (its MCP's filtered position and the calibrated
-/// MCP-to-tip direction, up to the reach); it goes to the occluded tip of the nearest line when
-/// that is within [`TrackerConfig::reacquire_px`], within reach of the MCP and at most half the
-/// distance to any other finger's line, nearest pairs first. The tip restarts there with the
-/// variance of one frame's process noise; the particle's weight takes the measurement's
-/// likelihood against clutter as a uniform density over the reach disc.
+/// is scored against each finger's line (its MCP's filtered position and its MCP-to-tip
+/// direction now, [`finger_dirs`], up to the reach); it is a candidate for the occluded tip of a
+/// finger when it lies within [`TrackerConfig::reacquire_px`] of that finger's line, within
+/// reach of the MCP and at most half as far from it as from any other finger's line. The
+/// occluded tips and the candidates are then assigned jointly ([`assign_jointly`]: the most
+/// pairs, then the least summed distance to the lines), not one finger at a time. A tip
+/// restarts at its measurement with the variance of one frame's process noise; the particle's
+/// weight takes the measurement's likelihood against clutter as a uniform density over the
+/// reach disc.
 fn reacquire_tips(
     p: &mut Particle,
     blobs: &[Blob],
@@ -540,14 +620,25 @@ fn reacquire_tips(
     dirs: &[[f64; 2]; 5],
     reach: &[f64; 5],
 ) {
-    if !(6..MARKERS).any(|j| occluded_tip(p, j, cfg) && p.taken[j].is_none()) {
+    let lost: Vec<usize> = (6..MARKERS)
+        .filter(|&j| occluded_tip(p, j, cfg) && p.taken[j].is_none())
+        .collect();
+    if lost.is_empty() {
         return;
     }
+    // A tracked long-finger tip beside a lost one joins the assignment with its measurement, so
+    // that a nail taken one finger over hands itself back when its own finger's nail returns.
+    let held: Vec<usize> = (7..MARKERS)
+        .filter(|&j| p.taken[j].is_some() && (lost.contains(&(j - 1)) || lost.contains(&(j + 1))))
+        .collect();
+    let tips: Vec<usize> = lost.iter().chain(held.iter()).copied().collect();
     let mut used = vec![false; blobs.len()];
-    for m in p.taken.iter().flatten() {
-        used[*m] = true;
+    for (j, m) in p.taken.iter().enumerate() {
+        if let Some(m) = m {
+            used[*m] = !held.contains(&j);
+        }
     }
-    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+    let mut cands: Vec<Vec<(usize, f64)>> = vec![Vec::new(); tips.len()];
     for (m, b) in blobs.iter().enumerate() {
         if used[m] {
             continue;
@@ -555,37 +646,40 @@ fn reacquire_tips(
         let y = [b.u, b.v];
         let d: [f64; 5] =
             std::array::from_fn(|f| segment_distance(y, p.mean[1 + f], dirs[f], cfg.tip_reach));
-        let Some(f) = (0..5).min_by(|&a, &b| d[a].total_cmp(&d[b])) else {
-            continue;
-        };
-        let j = 6 + f;
-        let base = p.mean[1 + f];
-        let second = (0..5)
-            .filter(|&g| g != f)
-            .map(|g| d[g])
-            .fold(f64::INFINITY, f64::min);
-        if occluded_tip(p, j, cfg)
-            && p.taken[j].is_none()
-            && d[f] <= cfg.reacquire_px
-            && 2.0 * d[f] <= second
-            && (y[0] - base[0]).hypot(y[1] - base[1]) <= reach[f]
-        {
-            pairs.push((d[f], m, j));
+        for (i, &j) in tips.iter().enumerate() {
+            let f = j - 6;
+            let base = p.mean[1 + f];
+            let other = (0..5)
+                .filter(|&g| g != f)
+                .map(|g| d[g])
+                .fold(f64::INFINITY, f64::min);
+            let own = p.taken[j] == Some(m);
+            if own
+                || (d[f] <= cfg.reacquire_px
+                    && 2.0 * d[f] <= other
+                    && (y[0] - base[0]).hypot(y[1] - base[1]) <= reach[f])
+            {
+                cands[i].push((m, d[f]));
+            }
         }
     }
-    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
-    for (_, m, j) in pairs {
-        if used[m] || p.taken[j].is_some() {
+    for (&j, pick) in tips.iter().zip(assign_jointly(&cands)) {
+        let was = p.taken[j];
+        if pick == was {
             continue;
         }
-        used[m] = true;
-        p.taken[j] = Some(m);
+        p.taken[j] = pick;
+        let Some(m) = pick else {
+            continue;
+        };
         p.mean[j] = [blobs[m].u, blobs[m].v];
         p.var[j] = cfg.q_px2;
-        let area = std::f64::consts::PI * reach[j - 6] * reach[j - 6];
-        let odds = cfg.detection_prob / (1.0 - cfg.detection_prob);
-        let l = odds * (1.0 - cfg.clutter_prior) / (MARKERS as f64 * area);
-        p.log_w += (l / (cfg.clutter_prior * cfg.clutter_density)).ln();
+        if was.is_none() {
+            let area = std::f64::consts::PI * reach[j - 6] * reach[j - 6];
+            let odds = cfg.detection_prob / (1.0 - cfg.detection_prob);
+            let l = odds * (1.0 - cfg.clutter_prior) / (MARKERS as f64 * area);
+            p.log_w += (l / (cfg.clutter_prior * cfg.clutter_density)).ln();
+        }
     }
 }
 

@@ -278,3 +278,45 @@ fn an_occluded_tip_is_reacquired_along_its_own_finger_not_at_a_neighbours_tip() 
     assert!((tracks[7].pixel[0] - back[7][0]).hypot(tracks[7].pixel[1] - back[7][1]) < 3.0);
     assert_ne!(tracks[8].state, MarkerState::Tracked);
 }
+
+#[test]
+fn lost_tips_are_assigned_jointly_not_nearest_pair_first() {
+    // Nearest pair first would give measurement 0 to tip 0 and leave tip 1 without one.
+    let cands = vec![vec![(0, 1.0), (1, 2.0)], vec![(0, 1.5)]];
+    assert_eq!(assign_jointly(&cands), vec![Some(1), Some(0)]);
+    // With as many pairs either way, the least summed cost.
+    let cands = vec![vec![(0, 1.0), (1, 4.0)], vec![(0, 2.0), (1, 3.0)]];
+    assert_eq!(assign_jointly(&cands), vec![Some(0), Some(1)]);
+    assert_eq!(
+        assign_jointly(&[vec![], vec![(2, 1.0)]]),
+        vec![None, Some(2)]
+    );
+}
+
+#[test]
+fn a_fingers_line_turns_and_scales_with_its_wrist_to_mcp_ray() {
+    let cal = start();
+    let tip_dir: [[f64; 2]; 5] =
+        std::array::from_fn(|f| [cal[6 + f][0] - cal[1 + f][0], cal[6 + f][1] - cal[1 + f][1]]);
+    let ray: [[f64; 2]; 5] =
+        std::array::from_fn(|f| [cal[1 + f][0] - cal[0][0], cal[1 + f][1] - cal[0][1]]);
+    assert_eq!(finger_dirs(&cal, &tip_dir, &ray), tip_dir);
+    // The hand turned by 20 deg about the wrist and seen 1.1 times larger.
+    let (c, s, k) = (20f64.to_radians().cos(), 20f64.to_radians().sin(), 1.1);
+    let mut now = cal;
+    for p in now.iter_mut().skip(1) {
+        let d = [p[0] - cal[0][0], p[1] - cal[0][1]];
+        *p = [
+            cal[0][0] + k * (c * d[0] - s * d[1]),
+            cal[0][1] + k * (s * d[0] + c * d[1]),
+        ];
+    }
+    let dirs = finger_dirs(&now, &tip_dir, &ray);
+    for f in 0..5 {
+        let want = [now[6 + f][0] - now[1 + f][0], now[6 + f][1] - now[1 + f][1]];
+        assert!(
+            (dirs[f][0] - want[0]).hypot(dirs[f][1] - want[1]) < 1e-9,
+            "finger {f}"
+        );
+    }
+}
