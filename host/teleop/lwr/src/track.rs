@@ -552,7 +552,7 @@ fn finger_dirs(
         let (w, m) = (mean[WRIST], mean[1 + f]);
         let b = [m[0] - w[0], m[1] - w[1]];
         let aa = a[0] * a[0] + a[1] * a[1];
-        if !(aa > 1.0) {
+        if !aa.is_finite() || aa <= 1.0 {
             return d;
         }
         // b / a as a complex number: the rotation and scale taking the ray then to now.
