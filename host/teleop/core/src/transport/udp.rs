@@ -66,6 +66,15 @@ fn loopback(addr: SocketAddr) -> Result<SocketAddr, UdpError> {
     }
 }
 
+/// One datagram as it crossed a loopback socket: who sent it, where to, and its payload. The
+/// plain value a run hands to a packet capture (`docs/teleop/core.md`, section 6.6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Datagram<'a> {
+    pub from: SocketAddr,
+    pub to: SocketAddr,
+    pub bytes: &'a [u8],
+}
+
 /// Where datagrams go: a socket, a fault injector, or a test's buffer.
 pub trait DatagramSink {
     fn send_datagram(&mut self, bytes: &[u8]) -> Result<(), UdpError>;
@@ -84,6 +93,7 @@ pub struct SendStats {
 #[derive(Debug)]
 pub struct UdpSender {
     socket: UdpSocket,
+    local: SocketAddr,
     peer: SocketAddr,
     limit: DatagramLimit,
     stats: SendStats,
@@ -104,12 +114,25 @@ impl UdpSender {
         socket
             .connect(peer)
             .map_err(|source| UdpError::Setup { addr: peer, source })?;
+        let local = socket
+            .local_addr()
+            .map_err(|source| UdpError::Setup { addr: local, source })?;
         Ok(UdpSender {
             socket,
+            local,
             peer,
             limit,
             stats: SendStats::default(),
         })
+    }
+
+    /// The ephemeral port datagrams leave from.
+    pub fn local_addr(&self) -> SocketAddr {
+        self.local
+    }
+
+    pub fn peer(&self) -> SocketAddr {
+        self.peer
     }
 
     pub fn stats(&self) -> SendStats {
@@ -202,17 +225,23 @@ impl UdpReceiver {
     /// true, or returns false when none is waiting. Oversize datagrams and transient errors
     /// on the way are counted and skipped.
     pub fn try_recv(&mut self, out: &mut Vec<u8>) -> Result<bool, UdpError> {
+        Ok(self.try_recv_from(out)?.is_some())
+    }
+
+    /// Like [`UdpReceiver::try_recv`], returning the sender's address of the datagram moved
+    /// into `out` (`None`: none is waiting).
+    pub fn try_recv_from(&mut self, out: &mut Vec<u8>) -> Result<Option<SocketAddr>, UdpError> {
         loop {
-            match self.socket.recv(&mut self.buf) {
-                Ok(n) if n > self.limit.get() => self.stats.oversize += 1,
-                Ok(n) => {
+            match self.socket.recv_from(&mut self.buf) {
+                Ok((n, _)) if n > self.limit.get() => self.stats.oversize += 1,
+                Ok((n, from)) => {
                     self.stats.datagrams += 1;
                     self.stats.bytes += n as u64;
                     out.clear();
                     out.extend_from_slice(&self.buf[..n]);
-                    return Ok(true);
+                    return Ok(Some(from));
                 }
-                Err(e) if e.kind() == io::ErrorKind::WouldBlock => return Ok(false),
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock => return Ok(None),
                 Err(e)
                     if matches!(
                         e.kind(),
@@ -338,6 +367,34 @@ mod tests {
                 errors: 0
             }
         );
+    }
+
+    #[test]
+    fn try_recv_from_names_each_sender() {
+        let limit = DatagramLimit::new(16).unwrap();
+        let mut rx = UdpReceiver::bind(any_port(), limit).unwrap();
+        let mut a = UdpSender::new(rx.local_addr(), limit).unwrap();
+        let mut b = UdpSender::new(rx.local_addr(), limit).unwrap();
+        assert_ne!(a.local_addr(), b.local_addr());
+        assert_eq!(a.peer(), rx.local_addr());
+        a.send_datagram(b"a").unwrap();
+        b.send_datagram(b"bb").unwrap();
+        let mut out = Vec::new();
+        let mut got = Vec::new();
+        let deadline = std::time::Instant::now() + Duration::from_secs(2);
+        while got.len() < 2 && std::time::Instant::now() < deadline {
+            if let Some(from) = rx.try_recv_from(&mut out).unwrap() {
+                got.push((from, out.clone()));
+            }
+        }
+        assert_eq!(
+            got,
+            vec![
+                (a.local_addr(), b"a".to_vec()),
+                (b.local_addr(), b"bb".to_vec())
+            ]
+        );
+        assert_eq!(rx.try_recv_from(&mut out).unwrap(), None);
     }
 
     #[test]
