@@ -5,12 +5,14 @@
 //! simulated time.
 
 use std::borrow::Cow;
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use inhand_pcap::Capture;
 use inhand_teleop::clock::Time;
+use inhand_teleop::transport::udp::Datagram;
 use inhand_teleop::runtime::record::msg::{
     CompressedImage, Decision, FingerData, HandInputs, JointState, PixelCount, Points, ProcessData,
 };
@@ -23,6 +25,15 @@ pub struct RecordArgs {
     /// Foxglove, reads with the `mcap` Python package).
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
+}
+
+/// `--pcap FILE` of the teleop runs that speak UDP.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct PcapArgs {
+    /// Capture every UDP datagram of the run as a pcap file for Wireshark (Ethernet, IPv4 and
+    /// UDP headers with 127.0.0.1 and the ports used; nanosecond times on the run's clock).
+    #[arg(long, value_name = "FILE.pcap")]
+    pub pcap: Option<PathBuf>,
 }
 
 /// The open output files.
@@ -54,10 +65,65 @@ impl Sinks {
             r.finish().with_context(|| format!("--record {path}"))?;
         }
         if let Some(c) = self.pcap {
-            let path = c.path().display().to_string();
-            c.finish().with_context(|| format!("--pcap {path}"))?;
+            let path = c.path().to_path_buf();
+            let stats = c
+                .finish()
+                .with_context(|| format!("--pcap {}", path.display()))?;
+            if stats.ethernet_frames + stats.udp_datagrams == 0 {
+                // An empty capture would read as a run that sent nothing on purpose.
+                let _ = std::fs::remove_file(&path);
+                bail!(
+                    "--pcap {}: the run sent no packet to capture (removed)",
+                    path.display()
+                );
+            }
         }
         Ok(())
+    }
+
+    /// A tap for the pipelines' datagrams: writes each into the capture (if any) at its time
+    /// on the run's clock, keeping the first error for [`Sinks::tapped`].
+    pub fn tap(&mut self) -> Tap<'_> {
+        Tap {
+            capture: self.pcap.as_mut(),
+            error: None,
+        }
+    }
+}
+
+/// Writes datagrams handed out by a run into a capture (see [`Sinks::tap`]).
+pub struct Tap<'a> {
+    capture: Option<&'a mut Capture>,
+    error: Option<anyhow::Error>,
+}
+
+impl Tap<'_> {
+    /// One datagram at run time `t`; after a first error the rest are skipped.
+    pub fn write(&mut self, t: Time, d: Datagram<'_>) {
+        let Some(cap) = self.capture.as_deref_mut() else {
+            return;
+        };
+        if self.error.is_some() {
+            return;
+        }
+        let at = Duration::from_nanos(t.as_nanos());
+        let r = match (d.from, d.to) {
+            (SocketAddr::V4(from), SocketAddr::V4(to)) => cap
+                .udp(at, from, to, d.bytes)
+                .with_context(|| format!("--pcap {}", cap.path().display())),
+            (from, to) => Err(anyhow::anyhow!(
+                "--pcap {}: datagram {from} -> {to} is not IPv4",
+                cap.path().display()
+            )),
+        };
+        if let Err(e) = r {
+            self.error = Some(e);
+        }
+    }
+
+    /// The first error the writes met.
+    pub fn done(self) -> Result<()> {
+        self.error.map_or(Ok(()), Err)
     }
 }
 

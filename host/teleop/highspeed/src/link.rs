@@ -18,7 +18,7 @@ use std::time::Duration;
 use inhand_teleop::clock::Time;
 use inhand_teleop::transport::envelope::{SeqFilter, Verdict};
 use inhand_teleop::transport::fault::{FaultConfig, FaultStats, FaultyLink};
-use inhand_teleop::transport::udp::{DatagramLimit, UdpError, UdpReceiver, UdpSender};
+use inhand_teleop::transport::udp::{self, DatagramLimit, UdpError, UdpReceiver, UdpSender};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -450,6 +450,17 @@ impl NetworkPath {
     /// arrival order, what the socket delivers (waiting up to `wait` of real time for datagrams
     /// that were sent but are still in the kernel).
     pub fn pump(&mut self, now: Time, wait: Duration) -> Result<Vec<Vec<u8>>, PathError> {
+        self.pump_with(now, wait, &mut |_, _| ())
+    }
+
+    /// [`NetworkPath::pump`], handing each datagram the socket delivers to `tap` with `now`
+    /// (for a packet capture).
+    pub fn pump_with(
+        &mut self,
+        now: Time,
+        wait: Duration,
+        tap: &mut dyn FnMut(Time, udp::Datagram<'_>),
+    ) -> Result<Vec<Vec<u8>>, PathError> {
         while let Some((at, _)) = self.queue.front() {
             if *at > now {
                 break;
@@ -461,8 +472,14 @@ impl NetworkPath {
         let mut out = Vec::new();
         let deadline = std::time::Instant::now() + wait;
         while self.stats.received_udp < self.stats.sent_udp {
-            if self.socket.try_recv(&mut self.buf)? {
+            if let Some(from) = self.socket.try_recv_from(&mut self.buf)? {
                 self.stats.received_udp += 1;
+                let d = udp::Datagram {
+                    from,
+                    to: self.socket.local_addr(),
+                    bytes: &self.buf,
+                };
+                tap(now, d);
                 out.push(self.buf.clone());
             } else if std::time::Instant::now() >= deadline {
                 self.stats.kernel_lost += self.stats.sent_udp - self.stats.received_udp;

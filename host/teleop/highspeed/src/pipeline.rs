@@ -28,6 +28,7 @@ use std::time::{Duration, Instant};
 use inhand_rng::{Rng, mix};
 use inhand_teleop::clock::Time;
 use inhand_teleop::runtime::latency::Summary;
+use inhand_teleop::transport::udp::Datagram;
 use serde::Serialize;
 use thiserror::Error;
 
@@ -506,7 +507,12 @@ impl Pipeline {
     }
 
     /// Steps 4 and 5 at `now`.
-    fn robot(&mut self, now: Time, wait: Duration) -> Result<ControlOutput, PipelineError> {
+    fn robot(
+        &mut self,
+        now: Time,
+        wait: Duration,
+        tap: &mut dyn FnMut(Time, Datagram<'_>),
+    ) -> Result<ControlOutput, PipelineError> {
         while let Some((at, _)) = self.outbox.front() {
             if *at > now {
                 break;
@@ -514,7 +520,7 @@ impl Pipeline {
             let (at, bytes) = self.outbox.pop_front().expect("front exists");
             self.path.send(at, bytes);
         }
-        let arrived = self.path.pump(now, wait)?;
+        let arrived = self.path.pump_with(now, wait, tap)?;
         for b in &arrived {
             if let Ok(d) = link::decode(b) {
                 self.link_ns
@@ -529,6 +535,15 @@ impl Pipeline {
 
     /// One frame in simulated time: steps 1 to 5.
     pub fn tick(&mut self) -> Result<FrameRecord, PipelineError> {
+        self.tick_with(&mut |_, _| ())
+    }
+
+    /// [`Pipeline::tick`], handing every datagram that crossed the loopback socket this frame
+    /// to `tap` with its arrival time on the run's clock (for a packet capture).
+    pub fn tick_with(
+        &mut self,
+        tap: &mut dyn FnMut(Time, Datagram<'_>),
+    ) -> Result<FrameRecord, PipelineError> {
         let k = self.frame;
         self.frame += 1;
         self.stats.frames += 1;
@@ -566,7 +581,7 @@ impl Pipeline {
         } else {
             self.stats.dropped_frames += 1;
         }
-        let control = self.robot(exposure_end, Duration::from_millis(50))?;
+        let control = self.robot(exposure_end, Duration::from_millis(50), tap)?;
         Ok(FrameRecord {
             frame: k,
             received,
@@ -605,11 +620,22 @@ impl Pipeline {
         tree: Cart,
         engine: CnnEngine,
     ) -> Result<RunReport, PipelineError> {
+        Pipeline::run_with(config, tree, engine, &mut |_, _| ())
+    }
+
+    /// [`Pipeline::run`], handing every datagram of the run to `tap` (see
+    /// [`Pipeline::tick_with`]).
+    pub fn run_with(
+        config: PipelineConfig,
+        tree: Cart,
+        engine: CnnEngine,
+        tap: &mut dyn FnMut(Time, Datagram<'_>),
+    ) -> Result<RunReport, PipelineError> {
         let cnn = engine.name();
         let mut p = Pipeline::new(config, tree, engine)?;
         let mut records = Vec::with_capacity(config.frames as usize);
         for _ in 0..config.frames {
-            records.push(p.tick()?);
+            records.push(p.tick_with(tap)?);
         }
         Ok(RunReport::measure(&p, cnn, records))
     }
@@ -676,7 +702,7 @@ impl Pipeline {
             // The controller's 1 kHz ticks up to this slot.
             while ticked <= k {
                 let at = Time::from_nanos(inhand_teleop::clock::nanos_of(t0.elapsed()));
-                p.robot(at, Duration::from_millis(1))?;
+                p.robot(at, Duration::from_millis(1), &mut |_, _| ())?;
                 ticked += 1;
             }
             next += 1;

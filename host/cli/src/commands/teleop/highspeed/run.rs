@@ -18,7 +18,7 @@ use inhand_teleop_highspeed::track::Mode;
 use inhand_teleop_highspeed::tree::Cart;
 use serde::Serialize;
 
-use crate::commands::record::{self, RecordArgs};
+use crate::commands::record::{self, PcapArgs, RecordArgs};
 
 use super::latency::{Fig15, plot_fig15};
 use super::synth::parse_sequence;
@@ -76,6 +76,8 @@ pub struct Args {
     pub plot: Option<PathBuf>,
     #[command(flatten)]
     pub rec: RecordArgs,
+    #[command(flatten)]
+    pub pcap: PcapArgs,
 }
 
 #[derive(Serialize)]
@@ -127,12 +129,17 @@ pub fn run(a: Args) -> Result<()> {
         if a.rec.record.is_some() {
             bail!("--record: not with --live (the live run keeps no per-frame records)");
         }
+        if a.pcap.pcap.is_some() {
+            bail!("--pcap: not with --live (the live run keeps no per-frame records)");
+        }
         let r = Pipeline::run_live(config, tree, engine, a.seconds)?;
         return live(&a, mode, &r);
     }
     let cnn = engine.name();
-    let mut sinks = a.rec.open(None)?;
-    let r = Pipeline::run(config, tree, engine)?;
+    let mut sinks = a.rec.open(a.pcap.pcap.as_deref())?;
+    let mut tap = sinks.tap();
+    let r = Pipeline::run_with(config, tree, engine, &mut |t, d| tap.write(t, d))?;
+    tap.done()?;
     if let Some(rec) = sinks.mcap.as_mut() {
         record::highspeed::record(rec, &r)?;
     }
