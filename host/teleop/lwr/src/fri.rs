@@ -25,7 +25,7 @@ use std::net::SocketAddr;
 use std::time::Duration;
 
 use inhand_teleop::clock::Time;
-use inhand_teleop::transport::udp::{DatagramLimit, UdpError, UdpReceiver, UdpSender};
+use inhand_teleop::transport::udp::{Datagram, DatagramLimit, UdpError, UdpReceiver, UdpSender};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -729,14 +729,18 @@ pub fn receive_expected(
     buf: &mut Vec<u8>,
     expect: usize,
     wall: Duration,
-    mut on: impl FnMut(&[u8]),
+    mut on: impl FnMut(Datagram<'_>),
 ) -> Result<usize, UdpError> {
     let deadline = std::time::Instant::now() + wall;
     let mut got = 0;
     loop {
-        while rx.try_recv(buf)? {
+        while let Some(from) = rx.try_recv_from(buf)? {
             got += 1;
-            on(buf);
+            on(Datagram {
+                from,
+                to: rx.local_addr(),
+                bytes: buf,
+            });
         }
         if got >= expect || std::time::Instant::now() >= deadline {
             return Ok(got);
@@ -779,10 +783,12 @@ impl<O: DatagramOut> FriSim<O> {
         now: Time,
         expect: usize,
         wall: Duration,
+        tap: &mut dyn FnMut(Time, Datagram<'_>),
     ) -> Result<Option<Measurement>, FriError> {
         let robot = &mut self.robot;
-        receive_expected(&mut self.rx, &mut self.buf, expect, wall, |b| {
-            robot.receive(b)
+        receive_expected(&mut self.rx, &mut self.buf, expect, wall, |d| {
+            tap(now, d);
+            robot.receive(d.bytes)
         })?;
         if self.next_cycle.is_some_and(|t| now < t) {
             return Ok(None);
@@ -838,20 +844,18 @@ impl<O: DatagramOut> FriLink<O> {
         setpoint: &[f64; 7],
         expect: usize,
         wall: Duration,
+        tap: &mut dyn FnMut(Time, Datagram<'_>),
     ) -> Result<Option<(Measurement, RemoteAnswer)>, FriError> {
         let mut newest: Option<Measurement> = None;
         let mut bad = 0;
-        receive_expected(
-            &mut self.rx,
-            &mut self.buf,
-            expect,
-            wall,
-            |b| match Measurement::decode(b) {
+        receive_expected(&mut self.rx, &mut self.buf, expect, wall, |d| {
+            tap(now, d);
+            match Measurement::decode(d.bytes) {
                 Ok(m) if newest.is_none_or(|n| m.seq > n.seq) => newest = Some(m),
                 Ok(_) => {}
                 Err(_) => bad += 1,
-            },
-        )?;
+            }
+        })?;
         for _ in 0..bad {
             self.remote.count_bad_packet();
         }
@@ -1078,14 +1082,14 @@ mod tests {
             let now = clock.now();
             let delivered = link.out_mut().sink().stats().sent - sent_before;
             sent_before = link.out_mut().sink().stats().sent;
-            sim.tick(now, delivered as usize, wall).unwrap();
+            sim.tick(now, delivered as usize, wall, &mut |_, _| ()).unwrap();
             let m_state = link.last().map(|m| m.state);
             let setpoint = if m_state == Some(FriState::Command) {
                 interp.tick()
             } else {
                 *interp.setpoint()
             };
-            link.tick(now, &setpoint, 1, wall).unwrap();
+            link.tick(now, &setpoint, 1, wall, &mut |_, _| ()).unwrap();
             if link.remote().needs_rearm() {
                 interp.reset(link.last().unwrap().measured);
                 interp.set_target(target);

@@ -31,7 +31,7 @@ use std::time::Instant;
 
 use inhand_teleop::clock::Time;
 use inhand_teleop::transport::fault::{FaultConfig, FaultConfigError, FaultSpec, FaultyLink};
-use inhand_teleop::transport::udp::{DatagramLimit, UdpError, UdpSender};
+use inhand_teleop::transport::udp::{Datagram, DatagramLimit, UdpError, UdpSender};
 use serde::Serialize;
 
 use crate::camera::{
@@ -387,6 +387,16 @@ impl Pipeline {
 
     /// One FRI cycle of the chain (module doc: camera PC, link, robot PC).
     pub fn tick(&mut self) -> Result<PipelineTick, PipelineError> {
+        self.tick_with(&mut |_, _| ())
+    }
+
+    /// [`Pipeline::tick`], handing every datagram that crossed a loopback socket this cycle
+    /// (T2CMD camera PC to robot PC, the FRI measurements and commands) to `tap` with the
+    /// cycle's time (for a packet capture).
+    pub fn tick_with(
+        &mut self,
+        tap: &mut dyn FnMut(Time, Datagram<'_>),
+    ) -> Result<PipelineTick, PipelineError> {
         let now = self.now();
         let frame = if self.next_frame < self.frames && self.t_ns >= frame_ns(self.next_frame) {
             let k = self.next_frame;
@@ -399,16 +409,25 @@ impl Pipeline {
         let sent = self.sender.out().sink().stats().sent;
         let expect = (sent - self.delivered) as usize;
         self.delivered = sent;
-        let robot = self.robot.tick(now, expect)?;
+        let robot = self.robot.tick_with(now, expect, tap)?;
         self.t_ns += self.cycle_ns;
         Ok(PipelineTick { frame, robot })
     }
 
     /// Runs to the end and scores the run.
-    pub fn run(mut self) -> Result<RunReport, PipelineError> {
+    pub fn run(self) -> Result<RunReport, PipelineError> {
+        self.run_with(&mut |_, _| ())
+    }
+
+    /// [`Pipeline::run`], handing every datagram of the run to `tap` (see
+    /// [`Pipeline::tick_with`]).
+    pub fn run_with(
+        mut self,
+        tap: &mut dyn FnMut(Time, Datagram<'_>),
+    ) -> Result<RunReport, PipelineError> {
         let mut ticks = Vec::new();
         while !self.done() {
-            ticks.push(self.tick()?);
+            ticks.push(self.tick_with(tap)?);
         }
         self.report(ticks)
     }

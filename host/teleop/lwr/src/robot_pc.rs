@@ -17,7 +17,7 @@ use std::time::Duration;
 
 use inhand_teleop::clock::Time;
 use inhand_teleop::transport::fault::{FaultConfig, FaultConfigError, FaultSpec, FaultyLink};
-use inhand_teleop::transport::udp::{DatagramLimit, UdpReceiver, UdpSender};
+use inhand_teleop::transport::udp::{Datagram, DatagramLimit, UdpReceiver, UdpSender};
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
 use thiserror::Error;
@@ -298,6 +298,17 @@ impl RobotPc {
     /// One FRI cycle at `now`; `t2_expected` datagrams are waited for (those the caller sent
     /// since the last tick and knows to be on their way).
     pub fn tick(&mut self, now: Time, t2_expected: usize) -> Result<RobotPcOutput, RobotPcError> {
+        self.tick_with(now, t2_expected, &mut |_, _| ())
+    }
+
+    /// [`RobotPc::tick`], handing every datagram received this cycle (T2CMD, the FRI
+    /// measurements and commands) to `tap` with `now` (for a packet capture).
+    pub fn tick_with(
+        &mut self,
+        now: Time,
+        t2_expected: usize,
+        tap: &mut dyn FnMut(Time, Datagram<'_>),
+    ) -> Result<RobotPcOutput, RobotPcError> {
         self.stats.cycles += 1;
         let t2 = &mut self.t2;
         fri::receive_expected(
@@ -305,8 +316,9 @@ impl RobotPc {
             &mut self.buf,
             t2_expected,
             self.wall,
-            |b| {
-                t2.receive(now, b);
+            |d| {
+                tap(now, d);
+                t2.receive(now, d.bytes);
             },
         )?;
         match self.t2.poll(now) {
@@ -328,7 +340,7 @@ impl RobotPc {
         }
         // The FRI exchange: the commands in flight reach the robot, it ends its cycle and
         // measures, the remote answers.
-        self.sim.tick(now, self.in_flight, self.wall)?;
+        self.sim.tick(now, self.in_flight, self.wall, tap)?;
         let streaming = self.link.last().map(|m| m.state) == Some(FriState::Command);
         let setpoint = if streaming {
             self.interp.tick()
@@ -337,7 +349,7 @@ impl RobotPc {
         };
         // The answers that left the injector this cycle (a lost one is a missed cycle).
         let before = self.link.out_mut().sink().stats().sent;
-        self.link.tick(now, &setpoint, 1, self.wall)?;
+        self.link.tick(now, &setpoint, 1, self.wall, tap)?;
         self.link.out_mut().pump(now)?;
         self.in_flight = (self.link.out_mut().sink().stats().sent - before) as usize;
         if self.link.remote().needs_rearm() {

@@ -16,7 +16,7 @@ use inhand_teleop_lwr::scene::{Scenario, SceneConfig};
 use serde_json::json;
 
 use crate::commands::print_json;
-use crate::commands::record::{self, RecordArgs};
+use crate::commands::record::{self, PcapArgs, RecordArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -52,6 +52,8 @@ pub struct Args {
     plot: Option<PathBuf>,
     #[command(flatten)]
     rec: RecordArgs,
+    #[command(flatten)]
+    pcap: PcapArgs,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -78,8 +80,10 @@ pub fn run(a: Args) -> Result<()> {
         MarkerSource::Camera
     };
     c.faults.t2 = super::t2_faults(a.seed, a.faults);
-    let mut sinks = a.rec.open(None)?;
-    let r = Pipeline::new(c)?.run()?;
+    let mut sinks = a.rec.open(a.pcap.pcap.as_deref())?;
+    let mut tap = sinks.tap();
+    let r = Pipeline::new(c)?.run_with(&mut |t, d| tap.write(t, d))?;
+    tap.done()?;
     if let Some(rec) = sinks.mcap.as_mut() {
         record::lwr::record(rec, &r)?;
     }
