@@ -2,11 +2,12 @@
 //! users have: each command's MCAP with the `mcap` Python package (every message validated
 //! against its channel's JSON Schema with Python's `jsonschema`) and with our own reader; a
 //! file cut short still gives back its finished chunks; a path that cannot be written fails
-//! before the run; the scenario's capture decodes in `tshark` as the code sent it.
+//! before the run; the scenario's capture and the UDP captures of the teleop runs decode in
+//! `tshark` as the code sent them.
 
 mod common;
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -377,6 +378,140 @@ fn scenario_records_images_counts_process_data_and_captures_ethercat() {
     assert_eq!(decoded, expected);
 }
 
+/// The UDP datagrams of a teleop run's capture as tshark decodes them, every payload decoded
+/// as plain data (our protocols have no Wireshark dissector; without this its heuristics
+/// claim an 80- or 36-byte payload as some other protocol and call it malformed): checks
+/// that tshark flags nothing, that every packet is 127.0.0.1 to 127.0.0.1 and that ports and
+/// `data.len` are those written; returns (source port, destination port) -> payload lengths.
+fn udp_flows(p: &Path) -> BTreeMap<(u16, u16), Vec<usize>> {
+    let lock = Path::new(env!("CARGO_TARGET_TMPDIR")).join("tshark.lock");
+    apt::install_locked(&lock, missing_tshark).unwrap_or_else(|e| panic!("tshark: {e}"));
+    let cap = std::fs::read(p).unwrap();
+    let frames = pcap_frames(&cap);
+    assert!(!frames.is_empty(), "{}: empty", p.display());
+    let port = |f: &[u8], at: usize| u16::from_be_bytes([f[at], f[at + 1]]);
+    let mut written = Vec::new();
+    let mut ports = BTreeSet::new();
+    for f in &frames {
+        // Ethernet II, IPv4 without options, UDP.
+        assert_eq!(&f[12..14], &[0x08, 0x00], "IPv4");
+        let (src, dst) = (port(f, 34), port(f, 36));
+        ports.extend([src, dst]);
+        written.push(format!("127.0.0.1|127.0.0.1|{src}|{dst}|{}", f.len() - 42));
+    }
+    let mut args: Vec<String> = ["-n", "-r", s(p)].iter().map(|a| a.to_string()).collect();
+    for q in &ports {
+        args.extend(["-d".into(), format!("udp.port=={q},data")]);
+    }
+    let tshark = |extra: &[&str]| {
+        let out = Command::new("tshark")
+            .args(&args)
+            .args(extra)
+            .output()
+            .expect("tshark runs");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let bad = tshark(&["-Y", "_ws.malformed || _ws.expert.severity >= 0x00800000"]);
+    assert!(bad.trim().is_empty(), "tshark flags packets:\n{bad}");
+    let fields = tshark(&[
+        "-T",
+        "fields",
+        "-E",
+        "separator=|",
+        "-e",
+        "ip.src",
+        "-e",
+        "ip.dst",
+        "-e",
+        "udp.srcport",
+        "-e",
+        "udp.dstport",
+        "-e",
+        "data.len",
+    ]);
+    let decoded: Vec<String> = fields.lines().map(str::to_string).collect();
+    assert_eq!(decoded, written);
+    let mut flows: BTreeMap<(u16, u16), Vec<usize>> = BTreeMap::new();
+    for f in &frames {
+        flows
+            .entry((port(f, 34), port(f, 36)))
+            .or_default()
+            .push(f.len() - 42);
+    }
+    flows
+}
+
+/// Each flow carries one datagram length; returns length -> datagrams.
+fn by_length(flows: &BTreeMap<(u16, u16), Vec<usize>>) -> BTreeMap<usize, usize> {
+    let mut out = BTreeMap::new();
+    for (ports, lens) in flows {
+        assert!(lens.iter().all(|l| *l == lens[0]), "{ports:?}: {lens:?}");
+        assert!(
+            out.insert(lens[0], lens.len()).is_none(),
+            "two flows of {}",
+            lens[0]
+        );
+    }
+    out
+}
+
+#[test]
+fn highspeed_run_captures_its_80_byte_datagrams() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("hs.pcap");
+    ok(&[
+        "teleop",
+        "highspeed",
+        "run",
+        "--frames",
+        "300",
+        "--cnn",
+        "oracle",
+        "--pcap",
+        s(&p),
+    ]);
+    let flows = udp_flows(&p);
+    let n = by_length(&flows);
+    assert_eq!(
+        n.keys().copied().collect::<Vec<_>>(),
+        [inhand_teleop_highspeed::link::DATAGRAM_LEN]
+    );
+    // One datagram per processed frame at most (the CNN hand-over starts it).
+    assert!((200..=300).contains(&n[&80]), "{n:?}");
+}
+
+#[test]
+fn lwr_run_captures_t2cmd_and_fri_datagrams() {
+    use inhand_teleop_lwr::fri::{CMD_LEN, MSR_LEN};
+    use inhand_teleop_lwr::t2cmd::T2CMD_LEN;
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("lwr.pcap");
+    ok(&[
+        "teleop",
+        "lwr",
+        "run",
+        "--frames",
+        "20",
+        "--clutter",
+        "0",
+        "--pcap",
+        s(&p),
+    ]);
+    let n = by_length(&udp_flows(&p));
+    assert_eq!(
+        n.keys().copied().collect::<Vec<_>>(),
+        [T2CMD_LEN, CMD_LEN, MSR_LEN]
+    );
+    // One T2CMD per camera frame; the FRI answers every measurement but the last few.
+    assert_eq!(n[&T2CMD_LEN], 20);
+    assert!(n[&MSR_LEN] > 100 && n[&CMD_LEN] + 2 >= n[&MSR_LEN], "{n:?}");
+}
+
 #[test]
 fn a_recording_path_that_cannot_be_written_fails_before_the_run() {
     let dir = tempfile::tempdir().unwrap();
@@ -412,4 +547,20 @@ fn a_recording_path_that_cannot_be_written_fails_before_the_run() {
     ]);
     assert!(err.contains("--pcap"), "{err}");
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    // A run without UDP refuses a capture rather than writing an empty one.
+    let cap = dir.path().join("uhand.pcap");
+    let err = fails(&[
+        "teleop",
+        "uhand",
+        "run",
+        "--seconds",
+        "0.2",
+        "--pcap",
+        s(&cap),
+    ]);
+    assert!(
+        err.contains("--pcap") && err.contains("no UDP datagram"),
+        "{err}"
+    );
+    assert!(!cap.exists());
 }

@@ -12,11 +12,11 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use inhand_pcap::Capture;
 use inhand_teleop::clock::Time;
-use inhand_teleop::transport::udp::Datagram;
 use inhand_teleop::runtime::record::msg::{
     CompressedImage, Decision, FingerData, HandInputs, JointState, PixelCount, Points, ProcessData,
 };
 use inhand_teleop::runtime::record::{Channel, Recorder};
+use inhand_teleop::transport::udp::Datagram;
 
 /// `--record FILE.mcap`.
 #[derive(clap::Args, Clone, Debug, Default)]

@@ -1082,7 +1082,8 @@ mod tests {
             let now = clock.now();
             let delivered = link.out_mut().sink().stats().sent - sent_before;
             sent_before = link.out_mut().sink().stats().sent;
-            sim.tick(now, delivered as usize, wall, &mut |_, _| ()).unwrap();
+            sim.tick(now, delivered as usize, wall, &mut |_, _| ())
+                .unwrap();
             let m_state = link.last().map(|m| m.state);
             let setpoint = if m_state == Some(FriState::Command) {
                 interp.tick()

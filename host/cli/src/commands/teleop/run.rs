@@ -20,7 +20,7 @@ use inhand_teleop_uhand::setup::Session;
 
 use super::OperatorArgs;
 use crate::commands::print_json;
-use crate::commands::record::{self, RecordArgs};
+use crate::commands::record::{self, PcapArgs, RecordArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -60,6 +60,9 @@ pub struct Args {
     calib: Option<PathBuf>,
     #[command(flatten)]
     rec: RecordArgs,
+    /// Refused: the uHand run has no UDP datagram to capture.
+    #[command(flatten)]
+    pcap: PcapArgs,
 }
 
 /// A progress bar on stderr over `total` seconds of script time.
@@ -165,6 +168,13 @@ pub fn run(a: Args) -> Result<()> {
         Input::Recorded { frames, .. } => frames.last().map_or(0.0, |f| f.t_ms() / 1000.0),
         Input::Live(_) => 10.0,
     });
+    if let Some(p) = &a.pcap.pcap {
+        bail!(
+            "--pcap {}: the uHand run sends no UDP datagram to capture (the servo link is serial, \
+             over a pseudo-terminal or --serial; landmarks from --udp are not captured)",
+            p.display()
+        );
+    }
     if a.serial.is_some() && a.rec.record.is_some() {
         bail!("--record: not with --serial (the real port's run keeps no per-tick record)");
     }

@@ -114,9 +114,10 @@ impl UdpSender {
         socket
             .connect(peer)
             .map_err(|source| UdpError::Setup { addr: peer, source })?;
-        let local = socket
-            .local_addr()
-            .map_err(|source| UdpError::Setup { addr: local, source })?;
+        let local = socket.local_addr().map_err(|source| UdpError::Setup {
+            addr: local,
+            source,
+        })?;
         Ok(UdpSender {
             socket,
             local,
