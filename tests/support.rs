@@ -20,6 +20,7 @@
 pub mod apt;
 pub mod pip;
 mod process;
+pub mod tshark;
 
 use proptest::collection::vec;
 use proptest::prelude::*;

@@ -13,7 +13,8 @@ use std::process::Command;
 
 use common::{fails, ok, s};
 use inhand_teleop::runtime::record::Recording;
-use inhand_tests::{apt, pip};
+use inhand_tests::pip;
+use inhand_tests::tshark::{self, FLAGGED, number};
 use serde_json::Value;
 
 /// Reads an MCAP file with the `mcap` package (the non-seeking reader, so a file without its
@@ -222,14 +223,6 @@ fn highspeed_run_records_points_joints_and_labels() {
     assert_eq!(n["/highspeed/operator/points"], 300);
 }
 
-fn missing_tshark() -> Vec<&'static str> {
-    let runs = Command::new("tshark")
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if runs { Vec::new() } else { vec!["tshark"] }
-}
-
 /// The Ethernet frames of a little-endian nanosecond pcap file.
 fn pcap_frames(bytes: &[u8]) -> Vec<&[u8]> {
     assert_eq!(
@@ -308,8 +301,8 @@ fn scenario_records_images_counts_process_data_and_captures_ethercat() {
 
     // The capture: tshark flags nothing and decodes every datagram's command, length and
     // working counter as our decoder reads the frames that were written.
-    let lock = Path::new(env!("CARGO_TARGET_TMPDIR")).join("tshark.lock");
-    apt::install_locked(&lock, missing_tshark).unwrap_or_else(|e| panic!("tshark: {e}"));
+    tshark::ensure(Path::new(env!("CARGO_TARGET_TMPDIR")))
+        .unwrap_or_else(|e| panic!("tshark: {e}"));
     let cap = std::fs::read(&p).unwrap();
     let frames = pcap_frames(&cap);
     // One sent frame per process-data message, and the frames that came back.
@@ -327,20 +320,8 @@ fn scenario_records_images_counts_process_data_and_captures_ethercat() {
                 .join(";"),
         );
     }
-    let tshark = |args: &[&str]| {
-        let out = Command::new("tshark")
-            .args(["-n", "-r", s(&p)])
-            .args(args)
-            .output()
-            .expect("tshark runs");
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        String::from_utf8(out.stdout).unwrap()
-    };
-    let bad = tshark(&["-Y", "_ws.malformed || _ws.expert.severity >= 0x00800000"]);
+    let tshark = |args: &[&str]| tshark::run(&p, args);
+    let bad = tshark(&["-Y", FLAGGED]);
     assert!(bad.trim().is_empty(), "tshark flags packets:\n{bad}");
     let fields = tshark(&[
         "-T",
@@ -358,16 +339,12 @@ fn scenario_records_images_counts_process_data_and_captures_ethercat() {
         "-e",
         "ecat.cnt",
     ]);
-    let num = |v: &str| match v.strip_prefix("0x") {
-        Some(h) => u64::from_str_radix(h, 16).unwrap(),
-        None => v.parse().unwrap(),
-    };
     let decoded: Vec<String> = fields
         .lines()
         .map(|l| {
             let c: Vec<Vec<u64>> = l
                 .split('|')
-                .map(|x| x.split(',').filter(|v| !v.is_empty()).map(num).collect())
+                .map(|x| x.split(',').filter(|v| !v.is_empty()).map(number).collect())
                 .collect();
             (0..c[0].len())
                 .map(|i| format!("{},{},{}", c[0][i], c[1][i], c[2][i]))
@@ -384,8 +361,8 @@ fn scenario_records_images_counts_process_data_and_captures_ethercat() {
 /// that tshark flags nothing, that every packet is 127.0.0.1 to 127.0.0.1 and that ports and
 /// `data.len` are those written; returns (source port, destination port) -> payload lengths.
 fn udp_flows(p: &Path) -> BTreeMap<(u16, u16), Vec<usize>> {
-    let lock = Path::new(env!("CARGO_TARGET_TMPDIR")).join("tshark.lock");
-    apt::install_locked(&lock, missing_tshark).unwrap_or_else(|e| panic!("tshark: {e}"));
+    tshark::ensure(Path::new(env!("CARGO_TARGET_TMPDIR")))
+        .unwrap_or_else(|e| panic!("tshark: {e}"));
     let cap = std::fs::read(p).unwrap();
     let frames = pcap_frames(&cap);
     assert!(!frames.is_empty(), "{}: empty", p.display());
@@ -399,24 +376,16 @@ fn udp_flows(p: &Path) -> BTreeMap<(u16, u16), Vec<usize>> {
         ports.extend([src, dst]);
         written.push(format!("127.0.0.1|127.0.0.1|{src}|{dst}|{}", f.len() - 42));
     }
-    let mut args: Vec<String> = ["-n", "-r", s(p)].iter().map(|a| a.to_string()).collect();
-    for q in &ports {
-        args.extend(["-d".into(), format!("udp.port=={q},data")]);
+    let decode_as: Vec<String> = ports
+        .iter()
+        .map(|q| format!("udp.port=={q},data"))
+        .collect();
+    let mut args: Vec<&str> = Vec::new();
+    for d in &decode_as {
+        args.extend(["-d", d]);
     }
-    let tshark = |extra: &[&str]| {
-        let out = Command::new("tshark")
-            .args(&args)
-            .args(extra)
-            .output()
-            .expect("tshark runs");
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        String::from_utf8(out.stdout).unwrap()
-    };
-    let bad = tshark(&["-Y", "_ws.malformed || _ws.expert.severity >= 0x00800000"]);
+    let tshark = |extra: &[&str]| tshark::run(p, &[&args[..], extra].concat());
+    let bad = tshark(&["-Y", FLAGGED]);
     assert!(bad.trim().is_empty(), "tshark flags packets:\n{bad}");
     let fields = tshark(&[
         "-T",

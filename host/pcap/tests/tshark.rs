@@ -5,52 +5,13 @@
 
 use std::net::{Ipv4Addr, SocketAddrV4};
 use std::path::Path;
-use std::process::Command;
 use std::time::Duration;
 
 use inhand_pcap::Capture;
 use inhand_system::ethercat::frame::{self, FCS_BYTES};
 use inhand_system::ethercat::pdo::{Inputs, Outputs};
 use inhand_system::ethercat::{Master, Slave};
-use inhand_tests::apt;
-
-fn missing() -> Vec<&'static str> {
-    let runs = Command::new("tshark")
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if runs { Vec::new() } else { vec!["tshark"] }
-}
-
-fn tshark(path: &Path, args: &[&str]) -> String {
-    let out = Command::new("tshark")
-        .arg("-n")
-        .arg("-r")
-        .arg(path)
-        .args([
-            "-o",
-            "ip.check_checksum:TRUE",
-            "-o",
-            "udp.check_checksum:TRUE",
-        ])
-        .args(args)
-        .output()
-        .expect("tshark runs");
-    assert!(
-        out.status.success(),
-        "tshark {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
-}
-
-/// A field value as tshark prints it: decimal, or hexadecimal with `0x`.
-fn number(s: &str) -> u64 {
-    match s.strip_prefix("0x") {
-        Some(h) => u64::from_str_radix(h, 16).unwrap(),
-        None => s.parse().unwrap_or_else(|_| panic!("not a number: {s:?}")),
-    }
-}
+use inhand_tests::tshark::{self, FLAGGED, number};
 
 /// What one packet should decode to.
 #[derive(Debug, PartialEq)]
@@ -63,10 +24,10 @@ enum Expected {
 
 #[test]
 fn tshark_decodes_every_frame_and_datagram_as_sent() {
-    let lock = Path::new(env!("CARGO_TARGET_TMPDIR")).join("tshark.lock");
-    apt::install_locked(&lock, missing).unwrap_or_else(|e| panic!("installing tshark: {e}"));
+    tshark::ensure(Path::new(env!("CARGO_TARGET_TMPDIR")))
+        .unwrap_or_else(|e| panic!("installing tshark: {e}"));
     assert!(
-        missing().is_empty(),
+        tshark::installed(),
         "tshark still missing after the install"
     );
 
@@ -117,13 +78,10 @@ fn tshark_decodes_every_frame_and_datagram_as_sent() {
     assert_eq!(stats.udp_datagrams, 9);
 
     // No malformed packet, no expert error (bad checksums included).
-    let bad = tshark(
-        &path,
-        &["-Y", "_ws.malformed || _ws.expert.severity >= 0x00800000"],
-    );
+    let bad = tshark::run(&path, &["-Y", FLAGGED]);
     assert!(bad.trim().is_empty(), "tshark flags packets:\n{bad}");
 
-    let fields = tshark(
+    let fields = tshark::run(
         &path,
         &[
             "-T",
@@ -172,8 +130,8 @@ fn tshark_decodes_every_frame_and_datagram_as_sent() {
 /// corrupted and an EtherCAT frame whose datagram runs past the frame's end.
 #[test]
 fn tshark_flags_a_bad_checksum_and_a_truncated_ethercat_datagram() {
-    let lock = Path::new(env!("CARGO_TARGET_TMPDIR")).join("tshark.lock");
-    apt::install_locked(&lock, missing).unwrap_or_else(|e| panic!("installing tshark: {e}"));
+    tshark::ensure(Path::new(env!("CARGO_TARGET_TMPDIR")))
+        .unwrap_or_else(|e| panic!("installing tshark: {e}"));
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bad.pcap");
     let mut cap = Capture::create(&path).unwrap();
@@ -188,16 +146,9 @@ fn tshark_flags_a_bad_checksum_and_a_truncated_ethercat_datagram() {
     cap.ethernet(Duration::from_millis(1), &f[..f.len() - FCS_BYTES])
         .unwrap();
     cap.finish().unwrap();
-    let bad = tshark(
+    let bad = tshark::run(
         &path,
-        &[
-            "-T",
-            "fields",
-            "-e",
-            "frame.number",
-            "-Y",
-            "_ws.malformed || _ws.expert.severity >= 0x00800000",
-        ],
+        &["-T", "fields", "-e", "frame.number", "-Y", FLAGGED],
     );
     let flagged: Vec<&str> = bad.lines().collect();
     assert_eq!(flagged, ["1", "2"], "{bad}");
