@@ -576,14 +576,7 @@ fn conv_blocks_avx2_fma(
                 }
                 x += 8;
             }
-            while x + 4 <= side {
-                conv_tile::<4, true>(padded, cin, side, y, x, wb, bias, ob, out);
-                x += 4;
-            }
-            while x < side {
-                conv_tile::<1, true>(padded, cin, side, y, x, wb, bias, ob, out);
-                x += 1;
-            }
+            conv_row_tail::<true>(padded, cin, side, y, x, wb, bias, ob, out);
         }
     }
 }
@@ -607,15 +600,32 @@ fn conv_blocks<const FMA: bool>(
                 conv_tile::<8, FMA>(padded, cin, side, y, x, wb, bias, ob, out);
                 x += 8;
             }
-            while x + 4 <= side {
-                conv_tile::<4, FMA>(padded, cin, side, y, x, wb, bias, ob, out);
-                x += 4;
-            }
-            while x < side {
-                conv_tile::<1, FMA>(padded, cin, side, y, x, wb, bias, ob, out);
-                x += 1;
-            }
+            conv_row_tail::<FMA>(padded, cin, side, y, x, wb, bias, ob, out);
         }
+    }
+}
+
+/// The rest of row `y` from column `x`, in tiles of 4 columns and then single columns.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn conv_row_tail<const FMA: bool>(
+    padded: &[f32],
+    cin: usize,
+    side: usize,
+    y: usize,
+    mut x: usize,
+    wb: &[f32],
+    bias: &[f32; OB],
+    ob: usize,
+    out: &mut [f32],
+) {
+    while x + 4 <= side {
+        conv_tile::<4, FMA>(padded, cin, side, y, x, wb, bias, ob, out);
+        x += 4;
+    }
+    while x < side {
+        conv_tile::<1, FMA>(padded, cin, side, y, x, wb, bias, ob, out);
+        x += 1;
     }
 }
 
