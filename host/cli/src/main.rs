@@ -55,6 +55,9 @@ enum Command {
     /// The teleoperation robots: list them, forward and inverse kinematics (metres, radians).
     #[command(subcommand)]
     Robot(commands::robot::Command),
+    /// Everything at once: the accelerator, the in-hand experiments and the teleoperation
+    /// pipelines, with one summary table and an index.html of every plot and recording.
+    Demo(commands::demo::Args),
     /// The camera-to-robot teleoperation pipelines (`teleop uhand ...`).
     #[command(subcommand)]
     Teleop(commands::teleop::Command),
@@ -77,6 +80,7 @@ fn main() -> ExitCode {
         Command::Scenario(a) => commands::scenario::run(a),
         Command::Robot(c) => commands::robot::run(c),
         Command::Teleop(c) => commands::teleop::run(c),
+        Command::Demo(a) => commands::demo::run(a),
         Command::Weights(c) => commands::weights::run(c),
     };
     match result {

@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod dataset;
+pub mod demo;
 pub mod estimate;
 pub mod evaluate;
 pub mod explore;
