@@ -52,8 +52,9 @@ fn python() -> PathBuf {
 fn the_quick_demo_runs_everything_and_its_index_shows_every_plot_and_recording() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo");
-    let summary: Value = serde_json::from_str(&ok(&["demo", "--quick", "--out", s(&out), "--json"]))
-        .expect("the summary is JSON");
+    let summary: Value =
+        serde_json::from_str(&ok(&["demo", "--quick", "--out", s(&out), "--json"]))
+            .expect("the summary is JSON");
     let on_disk: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary, on_disk, "summary.json holds what --json printed");
@@ -89,13 +90,25 @@ fn the_quick_demo_runs_everything_and_its_index_shows_every_plot_and_recording()
         serde_json::from_str::<Value>(&std::fs::read_to_string(out.join(json)).unwrap())
             .unwrap_or_else(|e| panic!("{json}: {e}"));
         let log = std::fs::read_to_string(out.join(files["log"].as_str().unwrap())).unwrap();
-        assert!(log.starts_with("$ inhand "), "{name}: the log starts with its command");
-        assert!(index.contains(&format!("id=\"{name}\"")), "{name} has a section");
+        assert!(
+            log.starts_with("$ inhand "),
+            "{name}: the log starts with its command"
+        );
+        assert!(
+            index.contains(&format!("id=\"{name}\"")),
+            "{name} has a section"
+        );
         for p in files["plots"].as_array().unwrap() {
             let p = p.as_str().unwrap();
-            assert!(index.contains(&format!("<img src=\"{p}\"")), "{p} not shown");
+            assert!(
+                index.contains(&format!("<img src=\"{p}\"")),
+                "{p} not shown"
+            );
             let svg = std::fs::read_to_string(out.join(p)).unwrap();
-            assert!(svg.contains("<svg") && svg.trim_end().ends_with("</svg>"), "{p}");
+            assert!(
+                svg.contains("<svg") && svg.trim_end().ends_with("</svg>"),
+                "{p}"
+            );
         }
         if let Some(m) = files["record"].as_str() {
             assert!(index.contains(&format!("href=\"{m}\"")), "{m} not linked");
@@ -120,7 +133,11 @@ fn the_quick_demo_runs_everything_and_its_index_shows_every_plot_and_recording()
         let r = &read[s(m)];
         assert!(r["error"].is_null(), "{}: {}", m.display(), r["error"]);
         assert!(r["messages"].as_u64().unwrap() > 0, "{}: {r}", m.display());
-        assert!(!r["topics"].as_array().unwrap().is_empty(), "{}", m.display());
+        assert!(
+            !r["topics"].as_array().unwrap().is_empty(),
+            "{}",
+            m.display()
+        );
         assert_eq!(r["ordered"], true, "{}", m.display());
     }
 }

@@ -482,6 +482,48 @@ fn lwr_run_captures_t2cmd_and_fri_datagrams() {
 }
 
 #[test]
+fn go1_run_captures_highcmd_highstate_and_the_arm_relay() {
+    use inhand_teleop::transport::envelope::OVERHEAD;
+    use inhand_teleop_go1::go1::highcmd::HIGH_CMD_LEN;
+    use inhand_teleop_go1::go1::highstate::HIGH_STATE_LEN;
+    use inhand_teleop_go1::mycobot::relay::ARM_PAYLOAD_LEN;
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("go1.pcap");
+    let out: Value = serde_json::from_str(&ok(&[
+        "teleop",
+        "go1",
+        "run",
+        "--seconds",
+        "8",
+        "--json",
+        "--pcap",
+        s(&p),
+    ]))
+    .unwrap();
+    let n = by_length(&udp_flows(&p));
+    let envelope = OVERHEAD + ARM_PAYLOAD_LEN;
+    assert_eq!(
+        n.keys().copied().collect::<BTreeSet<_>>(),
+        BTreeSet::from([HIGH_CMD_LEN, HIGH_STATE_LEN, envelope])
+    );
+    // Loopback loses nothing: every HighCmd captured reached the simulated Go1, every
+    // HighState captured is one it sent, every envelope is one arm command.
+    let go1 = &out["robots"]["go1"]["simulated"][0];
+    assert_eq!(n[&HIGH_CMD_LEN] as u64, go1["received"].as_u64().unwrap());
+    assert_eq!(
+        n[&HIGH_STATE_LEN] as u64,
+        go1["states_sent"].as_u64().unwrap()
+    );
+    let arm = &out["robots"]["mycobot"];
+    assert_eq!(
+        n[&envelope] as u64,
+        arm["joint_commands_sent"].as_u64().unwrap()
+            + arm["gripper_commands_sent"].as_u64().unwrap()
+    );
+    assert!(n[&envelope] > 0 && n[&HIGH_CMD_LEN] > 1000, "{n:?}");
+}
+
+#[test]
 fn a_recording_path_that_cannot_be_written_fails_before_the_run() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("no/such/dir/run.mcap");

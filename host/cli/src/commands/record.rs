@@ -84,10 +84,7 @@ impl Sinks {
     /// A tap for the pipelines' datagrams: writes each into the capture (if any) at its time
     /// on the run's clock, keeping the first error for [`Sinks::tapped`].
     pub fn tap(&mut self) -> Tap<'_> {
-        Tap {
-            capture: self.pcap.as_mut(),
-            error: None,
-        }
+        Tap::new(self.pcap.as_mut())
     }
 }
 
@@ -97,7 +94,16 @@ pub struct Tap<'a> {
     error: Option<anyhow::Error>,
 }
 
-impl Tap<'_> {
+impl<'a> Tap<'a> {
+    /// A tap into `capture` (none: every datagram is dropped), for a run that writes its
+    /// recording while it runs and so borrows the sinks' fields apart.
+    pub fn new(capture: Option<&'a mut Capture>) -> Tap<'a> {
+        Tap {
+            capture,
+            error: None,
+        }
+    }
+
     /// One datagram at run time `t`; after a first error the rest are skipped.
     pub fn write(&mut self, t: Time, d: Datagram<'_>) {
         let Some(cap) = self.capture.as_deref_mut() else {

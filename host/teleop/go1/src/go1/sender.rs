@@ -137,6 +137,11 @@ impl<O: DatagramOut> HighCmdSender<O> {
         self.stats
     }
 
+    /// The packet the stream repeats: the bytes of the last send.
+    pub fn bytes(&self) -> &[u8] {
+        &self.bytes
+    }
+
     pub fn out(&self) -> &O {
         &self.out
     }

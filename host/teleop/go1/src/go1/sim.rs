@@ -293,6 +293,8 @@ pub struct Go1Sim<O> {
     state_out: O,
     buf: Vec<u8>,
     next_state: Option<Time>,
+    /// The last `HighState` sent.
+    state: Vec<u8>,
 }
 
 impl<O: DatagramOut> Go1Sim<O> {
@@ -315,6 +317,7 @@ impl<O: DatagramOut> Go1Sim<O> {
             state_out,
             buf: Vec::new(),
             next_state: None,
+            state: Vec::new(),
         })
     }
 
@@ -322,8 +325,9 @@ impl<O: DatagramOut> Go1Sim<O> {
         self.rx.local_addr()
     }
 
-    /// Takes every datagram waiting, runs the plant to `now` and sends the state when due.
-    pub fn tick(&mut self, now: Time) -> Result<(), Go1Error> {
+    /// Takes every datagram waiting, runs the plant to `now` and sends the state when due;
+    /// true when it sent one ([`Go1Sim::state_bytes`]).
+    pub fn tick(&mut self, now: Time) -> Result<bool, Go1Error> {
         while self.rx.try_recv(&mut self.buf)? {
             self.robot.receive(now, &self.buf);
         }
@@ -332,14 +336,26 @@ impl<O: DatagramOut> Go1Sim<O> {
         if self.next_state.is_none_or(|t| now >= t) {
             self.next_state = Some(now.saturating_add(period));
             if !self.robot.faults.mute {
-                let bytes = self.robot.state().encode()?;
-                match self.state_out.send_at(now, &bytes) {
-                    Ok(()) => self.robot.stats.states_sent += 1,
+                self.state = self.robot.state().encode()?;
+                match self.state_out.send_at(now, &self.state) {
+                    Ok(()) => {
+                        self.robot.stats.states_sent += 1;
+                        return Ok(true);
+                    }
                     Err(_) => self.robot.stats.state_send_errors += 1,
                 }
             }
         }
-        Ok(())
+        Ok(false)
+    }
+
+    /// The last `HighState` packet sent.
+    pub fn state_bytes(&self) -> &[u8] {
+        &self.state
+    }
+
+    pub fn state_out(&self) -> &O {
+        &self.state_out
     }
 
     pub fn robot(&self) -> &Go1Robot {

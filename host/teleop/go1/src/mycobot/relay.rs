@@ -133,9 +133,16 @@ impl RelayClient {
         )?)
     }
 
-    pub fn send(&mut self, now: Time, cmd: &ArmCommand) -> Result<(), RelayError> {
+    /// Sends the next envelope to the relay; returns the datagram sent.
+    pub fn send(&mut self, now: Time, cmd: &ArmCommand) -> Result<Vec<u8>, RelayError> {
         let b = self.envelope(now, cmd)?;
-        Ok(self.tx.send_datagram(&b)?)
+        self.tx.send_datagram(&b)?;
+        Ok(b)
+    }
+
+    /// The client's own address (the datagrams' source).
+    pub fn local_addr(&self) -> SocketAddr {
+        self.tx.local_addr()
     }
 }
 

@@ -31,7 +31,7 @@ use inhand_teleop::kin::Robot;
 use inhand_teleop::landmarks::synthetic::NoiseConfig;
 use inhand_teleop::landmarks::{Frame, Handedness, SourceStats, SyntheticSource};
 use inhand_teleop::operator::{HandTruth, Operator, Profile, Script};
-use inhand_teleop::transport::udp::{DatagramLimit, UdpReceiver, UdpSender};
+use inhand_teleop::transport::udp::{Datagram, DatagramLimit, UdpReceiver, UdpSender};
 use serde::Serialize;
 
 use crate::arm::{Arm, ArmConfig};
@@ -407,6 +407,16 @@ impl Pipeline {
 
     /// One frame and the link until the next; `None` at the end of the input.
     pub fn step(&mut self) -> Result<Option<FrameRecord>, PipelineError> {
+        self.step_with(&mut |_, _| {})
+    }
+
+    /// [`Pipeline::step`], handing every UDP datagram the run sends (`HighCmd` to the Go1,
+    /// its `HighState` back, the envelopes to the myCobot's relay) to `tap` with its time on
+    /// the run's clock (`docs/teleop/core.md` section 6.6).
+    pub fn step_with(
+        &mut self,
+        tap: &mut dyn FnMut(Time, Datagram<'_>),
+    ) -> Result<Option<FrameRecord>, PipelineError> {
         let frame_start = self.clock.now();
         let now_s = frame_start.saturating_since(Time::ZERO).as_secs_f64();
         if self.end_s.is_some_and(|e| now_s >= e) {
@@ -480,10 +490,11 @@ impl Pipeline {
         let compute = t0.elapsed().saturating_sub(render);
         self.limo.set(v)?;
         if !out.mode.is_dog() {
-            self.mycobot.send_joints(frame_start, arm.joints)?;
+            self.mycobot.send_joints(frame_start, arm.joints, tap)?;
         }
         if out.gripper_changed {
-            self.mycobot.send_gripper(frame_start, out.gripper_closed)?;
+            self.mycobot
+                .send_gripper(frame_start, out.gripper_closed, tap)?;
         }
         self.stats.frames += 1;
         if arrival.is_some() {
@@ -495,7 +506,10 @@ impl Pipeline {
         if lifted.is_some() {
             self.stats.lifted_frames += 1;
         }
-        self.run_links(frame_start.saturating_add(Duration::from_secs_f64(dt_s)))?;
+        self.run_links(
+            frame_start.saturating_add(Duration::from_secs_f64(dt_s)),
+            tap,
+        )?;
         self.frame += 1;
         Ok(Some(FrameRecord {
             t_s: now_s,
@@ -543,7 +557,11 @@ impl Pipeline {
 
     /// The links, in 2 ms ticks until `until`: the Go1's sender, its simulator and its
     /// `HighState`, the detector, the arm's relay and the LIMO's driver.
-    fn run_links(&mut self, until: Time) -> Result<(), PipelineError> {
+    fn run_links(
+        &mut self,
+        until: Time,
+        tap: &mut dyn FnMut(Time, Datagram<'_>),
+    ) -> Result<(), PipelineError> {
         while self.clock.now() < until {
             let now = self.clock.now();
             if let Some(wall) = self.paced {
@@ -554,9 +572,20 @@ impl Pipeline {
             }
             if self.sender.tick(now)? {
                 self.stats.highcmd_sent += 1;
+                self.tap_highcmd(now, tap);
             }
-            if let Some(sim) = self.sim.as_mut() {
-                sim.tick(now)?;
+            if let Some(sim) = self.sim.as_mut()
+                && sim.tick(now)?
+            {
+                let out = sim.state_out();
+                tap(
+                    now,
+                    Datagram {
+                        from: out.local_addr(),
+                        to: out.peer(),
+                        bytes: sim.state_bytes(),
+                    },
+                );
             }
             let newest = self.states.poll()?;
             if newest.is_some() {
@@ -591,15 +620,35 @@ impl Pipeline {
     /// once and streamed, the LIMO's zero motion frame, the arm left where it is; then
     /// `HALT_S` of the links so the zero commands reach the robots.
     pub fn halt(&mut self) -> Result<(), PipelineError> {
+        self.halt_with(&mut |_, _| {})
+    }
+
+    /// [`Pipeline::halt`], handing its datagrams to `tap` (see [`Pipeline::step_with`]).
+    pub fn halt_with(
+        &mut self,
+        tap: &mut dyn FnMut(Time, Datagram<'_>),
+    ) -> Result<(), PipelineError> {
         self.last_v = [0.0; 3];
-        self.sender.set_now(self.clock.now(), HighCmd::idle())?;
+        let now = self.clock.now();
+        self.sender.set_now(now, HighCmd::idle())?;
+        self.tap_highcmd(now, tap);
         self.limo.set([0.0; 3])?;
         self.stats.halts += 1;
-        let until = self
-            .clock
-            .now()
-            .saturating_add(Duration::from_secs_f64(HALT_S));
-        self.run_links(until)
+        let until = now.saturating_add(Duration::from_secs_f64(HALT_S));
+        self.run_links(until, tap)
+    }
+
+    /// The `HighCmd` just sent, to `tap`.
+    fn tap_highcmd(&self, now: Time, tap: &mut dyn FnMut(Time, Datagram<'_>)) {
+        let out = self.sender.out();
+        tap(
+            now,
+            Datagram {
+                from: out.local_addr(),
+                to: out.peer(),
+                bytes: self.sender.bytes(),
+            },
+        );
     }
 
     /// Runs to the end of the input.

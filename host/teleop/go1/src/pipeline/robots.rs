@@ -18,6 +18,7 @@ use inhand_teleop::transport::envelope::ReceiveStats;
 use inhand_teleop::transport::serial::{
     LinkState, Opener, PortPath, SerialConfig, SerialConfigError, SerialSpec, SerialStats,
 };
+use inhand_teleop::transport::udp::Datagram;
 use serde::Serialize;
 use serialport::{SerialPort, TTYPort};
 
@@ -194,31 +195,55 @@ impl ArmLink {
         })
     }
 
-    /// Sends the joint command (radians, from the IK: finite and inside the limits).
-    pub fn send_joints(&mut self, now: Time, rad: [f64; 6]) -> Result<(), RobotError> {
+    /// Sends the joint command (radians, from the IK: finite and inside the limits); the
+    /// datagram to the relay goes to `tap` too.
+    pub fn send_joints(
+        &mut self,
+        now: Time,
+        rad: [f64; 6],
+        tap: &mut dyn FnMut(Time, Datagram<'_>),
+    ) -> Result<(), RobotError> {
         let cmd = ArmCommand::Joints {
             angles: JointAngles::from_radians(rad)?,
             speed: self.speed,
         };
-        self.client.send(now, &cmd)?;
+        let sent = self.client.send(now, &cmd)?;
+        self.tapped(now, &sent, tap);
         self.joints_sent += 1;
         Ok(())
     }
 
-    /// Sends a gripper command: closed (pinch) or open.
-    pub fn send_gripper(&mut self, now: Time, closed: bool) -> Result<(), RobotError> {
+    fn tapped(&self, now: Time, bytes: &[u8], tap: &mut dyn FnMut(Time, Datagram<'_>)) {
+        tap(
+            now,
+            Datagram {
+                from: self.client.local_addr(),
+                to: self.relay.local_addr(),
+                bytes,
+            },
+        );
+    }
+
+    /// Sends a gripper command: closed (pinch) or open (the datagram to `tap` too).
+    pub fn send_gripper(
+        &mut self,
+        now: Time,
+        closed: bool,
+        tap: &mut dyn FnMut(Time, Datagram<'_>),
+    ) -> Result<(), RobotError> {
         let state = if closed {
             GripperState::Close
         } else {
             GripperState::Open
         };
-        self.client.send(
+        let sent = self.client.send(
             now,
             &ArmCommand::Gripper {
                 state,
                 speed: self.speed,
             },
         )?;
+        self.tapped(now, &sent, tap);
         self.gripper_sent += 1;
         Ok(())
     }

@@ -23,7 +23,7 @@ use inhand_teleop_go1::pipeline::{
 use inhand_teleop_go1::state::Mode;
 use serde::Serialize;
 
-use crate::commands::record::{self, RecordArgs};
+use crate::commands::record::{self, RecordArgs, Sinks, Tap};
 use crate::commands::teleop::{DEFAULT_PROFILE, OperatorArgs};
 
 #[derive(clap::Args)]
@@ -74,6 +74,11 @@ pub struct Args {
     pub plot: Option<PathBuf>,
     #[command(flatten)]
     pub rec: RecordArgs,
+    /// Capture every UDP datagram the run sends (`HighCmd`, `HighState`, the myCobot relay's
+    /// envelopes) as a pcap file for Wireshark. Not with `--udp`: those datagrams come from
+    /// outside the run (capture them on `lo` with tcpdump or Wireshark).
+    #[arg(long, value_name = "FILE.pcap", conflicts_with = "udp")]
+    pub pcap: Option<PathBuf>,
 }
 
 /// What the Go1 received.
@@ -245,7 +250,8 @@ fn warnings(p: &Pipeline, s: &Summary) -> Vec<String> {
 
 pub fn run(a: Args) -> Result<()> {
     let cfg = config(&a)?;
-    let mut sinks = a.rec.open(None)?;
+    let Sinks { mut mcap, mut pcap } = a.rec.open(a.pcap.as_deref())?;
+    let mut tap = Tap::new(pcap.as_mut());
     let input = describe_input(&a, &cfg);
     let mut p = Pipeline::new(cfg)?;
     let go1 = match &a.go1 {
@@ -261,17 +267,13 @@ pub fn run(a: Args) -> Result<()> {
     ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
         .context("installing the Ctrl-C handler")?;
     let mut recs = Vec::new();
-    let mut channels = sinks
-        .mcap
-        .as_mut()
-        .map(record::go1::Channels::new)
-        .transpose()?;
+    let mut channels = mcap.as_mut().map(record::go1::Channels::new).transpose()?;
     // A recording that cannot be written ends the run like Ctrl-C: zero velocity first.
     let mut record_error = None;
     while !interrupt.load(Ordering::SeqCst) {
-        match p.step()? {
+        match p.step_with(&mut |t, d| tap.write(t, d))? {
             Some(r) => {
-                if let (Some(rec), Some(c)) = (sinks.mcap.as_mut(), channels.as_mut())
+                if let (Some(rec), Some(c)) = (mcap.as_mut(), channels.as_mut())
                     && let Err(e) = c.write(rec, &r)
                 {
                     record_error = Some(e);
@@ -282,11 +284,12 @@ pub fn run(a: Args) -> Result<()> {
             None => break,
         }
     }
-    p.halt()?;
+    p.halt_with(&mut |t, d| tap.write(t, d))?;
     if let Some(e) = record_error {
         return Err(e);
     }
-    sinks.finish()?;
+    tap.done()?;
+    Sinks { mcap, pcap }.finish()?;
     let stats = p.stats();
     let mut transitions = Vec::new();
     let mut last = Mode::DogStop;
