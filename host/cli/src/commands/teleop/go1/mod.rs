@@ -17,7 +17,7 @@ use anyhow::Result;
 pub enum Go1Command {
     /// Run the whole pipeline (operator -> depth -> GRU -> state machine -> Go1 and arm) into a
     /// simulated Go1 on loopback (default) or a real one (`--go1 HOST:PORT`).
-    Run(run::Args),
+    Run(Box<run::Args>),
     /// The pick-and-place mission (the paper's Table 4) over seeded trials.
     Mission(mission::Args),
     /// Per-frame compute of the PC side (keypoints in, HighCmd bytes out), the GRU's share.
@@ -37,7 +37,7 @@ pub enum Go1Command {
 
 pub fn run(c: Go1Command) -> Result<()> {
     match c {
-        Go1Command::Run(a) => run::run(a),
+        Go1Command::Run(a) => run::run(*a),
         Go1Command::Mission(a) => mission::run(a),
         Go1Command::Latency(a) => latency::run(a),
         Go1Command::SweepHeading(a) => sweep::run_heading(a),
