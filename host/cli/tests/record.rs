@@ -223,6 +223,46 @@ fn highspeed_run_records_points_joints_and_labels() {
     assert_eq!(n["/highspeed/operator/points"], 300);
 }
 
+/// The MCAP chunk that byte `cut` falls inside (its offset) and the number of message records
+/// of it that lie whole before the cut (MCAP framing: opcode u8, length u64 LE; a chunk holds
+/// start and end time u64, uncompressed size u64, CRC u32, compression string, then its
+/// records as a u64-length byte array; ours are uncompressed).
+fn whole_messages_in_cut_chunk(file: &[u8], cut: usize) -> (usize, u64) {
+    const CHUNK: u8 = 0x06;
+    const MESSAGE: u8 = 0x05;
+    let u32_at =
+        |b: &[u8], at: usize| u32::from_le_bytes(b[at..at + 4].try_into().unwrap()) as usize;
+    let u64_at =
+        |b: &[u8], at: usize| u64::from_le_bytes(b[at..at + 8].try_into().unwrap()) as usize;
+    let mut at = 8; // magic
+    while at + 9 <= file.len() {
+        let (op, len) = (file[at], u64_at(file, at + 1));
+        let end = at + 9 + len;
+        if end > cut {
+            assert_eq!(
+                op, CHUNK,
+                "the cut at {cut} falls in a record of opcode {op:#x}"
+            );
+            let body = at + 9 + 8 + 8 + 8 + 4;
+            let compression = u32_at(file, body);
+            assert_eq!(compression, 0, "uncompressed chunks");
+            let mut r = body + 4 + 8;
+            let mut n = 0;
+            while r + 9 <= cut {
+                let (op, len) = (file[r], u64_at(file, r + 1));
+                if r + 9 + len > cut {
+                    break;
+                }
+                n += u64::from(op == MESSAGE);
+                r += 9 + len;
+            }
+            return (at, n);
+        }
+        at = end;
+    }
+    panic!("the cut at {cut} is past the last record");
+}
+
 /// The Ethernet frames of a little-endian nanosecond pcap file.
 fn pcap_frames(bytes: &[u8]) -> Vec<&[u8]> {
     assert_eq!(
@@ -286,18 +326,34 @@ fn scenario_records_images_counts_process_data_and_captures_ethercat() {
     assert!(error.is_some());
     let whole = Recording::open(&f).unwrap();
     let mut kept = 0;
+    let mut recovered = 0;
     for (topic, _) in &topics {
         let py_n = py["topics"][topic]["count"].as_u64().unwrap_or(0);
         let mine = ours.topic(topic);
-        // Python's reader stops at the first record it cannot read whole; ours reads more
-        // messages of the same cut (the difference is not understood yet).
+        // Both are a prefix of the whole file's messages; ours may be longer (below).
         assert!(py_n <= mine.len() as u64, "{topic}");
         assert_eq!(mine, &whole.topic(topic)[..mine.len()], "{topic}");
         assert_eq!(py["topics"][topic]["invalid"].as_u64().unwrap_or(0), 0);
         kept += py_n;
+        recovered += mine.len() as u64;
     }
     let total: u64 = n.values().sum();
     assert!(kept > 0 && kept < total, "{kept} of {total}");
+    // The difference: our chunks are not compressed, and a cut inside a chunk leaves the
+    // message records before it whole. Python's reader needs the whole chunk record before it
+    // yields any of its messages; ours (the `mcap` crate's stream) yields each whole message
+    // record of the cut chunk too (their bytes are what was written, but the chunk's CRC,
+    // which covers the whole chunk, cannot be checked).
+    let (cut_at, in_cut_chunk) = whole_messages_in_cut_chunk(&bytes, bytes.len() * 3 / 5);
+    assert!(
+        in_cut_chunk > 0,
+        "the cut at {cut_at} falls inside a chunk with messages before it"
+    );
+    assert_eq!(
+        recovered,
+        kept + in_cut_chunk,
+        "ours = Python's + the cut chunk's whole messages"
+    );
 
     // The capture: tshark flags nothing and decodes every datagram's command, length and
     // working counter as our decoder reads the frames that were written.
