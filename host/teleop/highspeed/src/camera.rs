@@ -11,10 +11,13 @@
 //! `sub_exposures` renders of the fingers spread over it (motion blur), over the palm and
 //! forearm drawn once at mid-exposure (the wrist is fixed; they move by the tremor only). Background 3 DN, read noise 2 DN and
 //! shot noise `sqrt(gain I)` are added and the sum clamped to 8 bits. Ground truth per frame:
-//! the five fingertip pad centres and the palm centre at mid-exposure, in pixels.
+//! the five fingertips and the palm centre at mid-exposure, in pixels. A fingertip is the centre
+//! of the finger's rounded end (the core's tip keypoint, the end of the distal capsule's axis),
+//! the paper's "center points of the fingertips" whose ROI centroid is "the center of the
+//! fingertip" (Sec. 3.1.2).
 
 use inhand_rng::{Rng, mix};
-use inhand_teleop::operator::{Camera, HandTruth, JointAngles, Operator, OperatorError};
+use inhand_teleop::operator::{Camera, Digit, HandTruth, JointAngles, Operator, OperatorError};
 use nalgebra::{Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -118,12 +121,23 @@ impl Frame {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FrameTruth {
     pub index: u64,
-    /// The five fingertip pad centres and the palm centre at mid-exposure, pixels.
+    /// The five fingertips (centres of the rounded ends, [`fingertips`]) and the palm centre
+    /// at mid-exposure, pixels.
     pub points: HandPoints,
     /// The joint angles at mid-exposure (the CNN oracle's pose).
     pub joints: JointAngles,
     /// Fingertip (thumb to pinky) over the palm rather than over the background.
     pub tip_over_hand: [bool; 5],
+}
+
+/// The five fingertips, thumb to little, camera frame, metres: the tip keypoints, which are
+/// the centres of the fingers' rounded ends (a distal phalanx is drawn as a capsule from its
+/// DIP, the thumb's IP, to its tip keypoint). Not the core's pads (0.6 along the distal
+/// phalanx, about 21 px behind the end here): a 40x40 ROI centred there is filled by the
+/// finger along its length, and its centroid cannot follow the finger along its own axis
+/// (`docs/teleop/highspeed.md` section 7.1).
+pub fn fingertips(truth: &HandTruth) -> [[f64; 3]; 5] {
+    Digit::ALL.map(|d| truth.keypoints[d.keypoints()[3]])
 }
 
 /// A rendered frame with its truth.
@@ -414,8 +428,8 @@ impl HighSpeedCamera {
             Px::new(u as f32, v as f32)
         };
         let mut points = [Px::default(); 6];
-        for (i, pad) in truth.pads.iter().enumerate() {
-            points[i] = px(pad);
+        for (i, tip) in fingertips(truth).iter().enumerate() {
+            points[i] = px(tip);
         }
         points[5] = px(&truth.palm);
         let tip_over_hand = std::array::from_fn(|i| {
@@ -1018,6 +1032,41 @@ mod tests {
         // The middle phalanx is 1.05 x 1.07 x 26 mm long: 41.7 px at 0.7 mm/px.
         let len = (u - u2).hypot(v - v2);
         assert!((len - 1.05 * 1.07 * 26.0 / 0.7).abs() < 1.0, "{len}");
+    }
+
+    /// The fingertip points are the centres of the fingers' rounded ends: walking from a tip
+    /// along its distal phalanx outward, the finger ends one radius (7.5 px) later; walking
+    /// inward it stays lit for more than the ROI's half-width.
+    #[test]
+    fn fingertips_are_the_centres_of_the_rounded_ends() {
+        let mut cam = camera(Sequence::OpenClose);
+        let r = cam.render(0);
+        let h = cam.operator().sample(0.00025);
+        for (k, d) in Digit::ALL.into_iter().enumerate() {
+            let [_, _, dip, tip] = d.keypoints();
+            let p = r.truth.points.0[k];
+            let [u, v] = h.pixels[tip];
+            assert!(
+                (f64::from(p.x) - u).hypot(f64::from(p.y) - v) < 1e-3,
+                "{d:?}"
+            );
+            let [a, b] = h.pixels[dip];
+            let len = (u - a).hypot(v - b);
+            let dir = [(u - a) / len, (v - b) / len];
+            let lit = |s: f64| {
+                let (x, y) = (f64::from(p.x) + s * dir[0], f64::from(p.y) + s * dir[1]);
+                r.frame.at(x.round() as usize, y.round() as usize) >= 20
+            };
+            let end = (0..40)
+                .map(|i| f64::from(i) * 0.25)
+                .find(|&s| !lit(s))
+                .expect("the finger ends");
+            assert!(
+                (6.0..=9.0).contains(&end),
+                "{d:?}: the end {end} px beyond the tip"
+            );
+            assert!((0..=20).all(|s| lit(-f64::from(s))), "{d:?}");
+        }
     }
 
     #[test]

@@ -5,7 +5,7 @@
 //! Each sample is a pose drawn from its class model ([`super::poses`]) on one of the core's four
 //! subject profiles, seen by a pinhole at 0.7 mm per pixel at the wrist's depth in the 400x300
 //! frame (the paper's camera geometry) with a small in-plane turn of the hand, the six points
-//! (five fingertip pads, palm centre) projected and disturbed like the CNN's output: a smooth,
+//! (five fingertips, the centres of the fingers' rounded ends, and the palm centre) projected and disturbed like the CNN's output: a smooth,
 //! fixed function of the pose of 3-6 px plus white noise of 0.3 px per coordinate (the CNN
 //! oracle's model). Every subject is calibrated once on its own open hand, seen the same way.
 //! The whole set is a pure function of the seed.
@@ -20,6 +20,7 @@ use thiserror::Error;
 
 use super::poses::{self, open_hand};
 use super::{TrainingSet, TreeError};
+use crate::camera::fingertips;
 use crate::features::{Calibration, FeatureError};
 use crate::points::{FRAME_HEIGHT, FRAME_WIDTH, GraspLabel, HandPoints, Px, Site};
 
@@ -96,8 +97,8 @@ impl Scene {
         let truth = self.operator.truth_of(0.0, joints);
         let cam = self.operator.camera();
         let mut out = [Px::default(); 6];
-        for (i, pad) in truth.pads.iter().enumerate() {
-            let [u, v] = cam.project(&Vector3::from(*pad));
+        for (i, tip) in fingertips(&truth).iter().enumerate() {
+            let [u, v] = cam.project(&Vector3::from(*tip));
             out[i] = Px::new(u as f32, v as f32);
         }
         let [u, v] = cam.project(&Vector3::from(truth.palm));
