@@ -26,15 +26,15 @@ use inhand_render::geometry::Rgb;
 use inhand_rng::Rng;
 use inhand_system::camera::{CameraError, CameraStats};
 use inhand_system::ethercat::MasterStats;
-use inhand_system::fpga::Fpga;
+use inhand_system::fpga::{EngineKind, Fpga};
 use inhand_system::inference::InferenceStats;
 use inhand_system::mcu::firmware::{Firmware, FirmwareConfig};
 use inhand_system::mcu::{FlashImage, Loader, LoaderConfig, LoaderStats};
 use serde::Serialize;
-use sim::{Accelerator, HwConfig, SimError};
+use sim::{HwConfig, SimError};
 use thiserror::Error;
 
-use system::{RunLog, SystemConfig, World};
+use system::{InHand, RunLog, SystemConfig, World};
 
 /// Scenario refusals.
 #[derive(Debug, Error)]
@@ -98,6 +98,8 @@ pub struct Setup {
     /// Object class the PC selects: its id in the flash.
     pub class: u8,
     pub hw: HwConfig,
+    /// The FPGA's engine: the cycle-accurate simulator or the event-level estimate.
+    pub accelerator: EngineKind,
     pub system: SystemConfig,
     pub loader: LoaderConfig,
     pub firmware: FirmwareConfig,
@@ -148,6 +150,7 @@ impl Setup {
             flash,
             class: id as u8,
             hw: HwConfig::default(),
+            accelerator: EngineKind::Cycle,
             system: SystemConfig::default(),
             loader: LoaderConfig::default(),
             firmware: FirmwareConfig::default(),
@@ -157,16 +160,16 @@ impl Setup {
         })
     }
 
-    /// Run one trial of `world` with `trigger` and seed `seed`; `phase_us` sets the camera's
-    /// first exposure relative to the start (the experiment's event happens at 0).
-    pub fn run(
+    /// The whole system of one trial with `trigger` and seed `seed`, ready to tick; `phase_us`
+    /// sets the camera's first exposure relative to the start (the experiment's event happens
+    /// at 0).
+    pub fn inhand(
         &self,
-        world: &mut dyn World,
         trigger: TriggerConfig,
         seed: u64,
         phase_us: f64,
         max_us: f64,
-    ) -> Result<RunLog, ScenarioError> {
+    ) -> Result<InHand, ScenarioError> {
         self.faults.check()?;
         let mut system = self.system;
         system.class = self.class;
@@ -185,21 +188,34 @@ impl Setup {
             inhand_rng::mix(seed, 0x11c),
         );
         let system = system.validate()?;
-        let fpga = Fpga::new(Accelerator::new(&self.hw)?, system.config().budget_us);
+        let fpga = Fpga::with_engine(self.accelerator.build(&self.hw)?, system.config().budget_us);
         let firmware = Firmware::new(self.firmware, loader);
-        let mut controller = Controller::new(TriggerConfig {
+        let controller = Controller::new(TriggerConfig {
             class: self.class,
             ..trigger
         });
-        Ok(system::run(
-            &system,
-            world,
-            &mut controller,
+        Ok(InHand::new(
+            system,
+            controller,
             fpga,
             firmware,
             seed,
             self.keep_images,
         )?)
+    }
+
+    /// Run one trial of `world` with `trigger` and seed `seed`; `phase_us` sets the camera's
+    /// first exposure relative to the start (the experiment's event happens at 0).
+    pub fn run(
+        &self,
+        world: &mut dyn World,
+        trigger: TriggerConfig,
+        seed: u64,
+        phase_us: f64,
+        max_us: f64,
+    ) -> Result<RunLog, ScenarioError> {
+        let inhand = self.inhand(trigger, seed, phase_us, max_us)?;
+        Ok(system::run_system(inhand, world))
     }
 }
 

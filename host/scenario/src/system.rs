@@ -17,7 +17,7 @@ use quant::Tensor3;
 use serde::Serialize;
 use thiserror::Error;
 
-use inhand_grasp::{ControlStats, Controller, TracePoint, Trigger};
+use inhand_grasp::{ControlStats, Controller, Decision, TracePoint, Trigger};
 use inhand_system::camera::{
     CameraConfig, CameraError, CameraEvent, CameraRig, CameraStats, ImageFault,
 };
@@ -287,61 +287,156 @@ pub struct RunLog {
 /// A frame exposed and not yet read out: sequence number, mid-exposure time (us) and images.
 type Exposed = (u32, f64, [Option<Tensor3<u8>>; FINGERS]);
 
-/// Run one trial until the world says it is over or `max_us`.
-pub fn run(
-    system: &ValidSystem,
-    world: &mut dyn World,
-    controller: &mut Controller,
-    mut fpga: Fpga,
-    mut firmware: Firmware,
-    seed: u64,
+/// What one EtherCAT cycle of [`InHand::tick`] did on the PC's side.
+#[derive(Clone, Debug)]
+pub struct CycleStep {
+    /// The PC decoded the returned frame, us.
+    pub decoded_us: f64,
+    /// The inputs the master decoded (`None`: lost or refused).
+    pub inputs: Option<Inputs>,
+    /// The controller's decision on them.
+    pub decision: Decision,
+    /// The decision is ready (decode + controller time), us.
+    pub decided_us: f64,
+    /// The cycle's frames, when the system keeps images.
+    pub bus: Option<BusCycle>,
+}
+
+/// What one tick did.
+#[derive(Clone, Debug, Default)]
+pub struct Step {
+    /// The tick's time, us.
+    pub now_us: f64,
+    /// Exposure start of a frame exposed in this tick, us.
+    pub exposures: Vec<f64>,
+    /// (finger, seq) of images dropped in this tick.
+    pub drops: Vec<(usize, u32)>,
+    /// Images read out in this tick (finger, seq, image), when the system keeps images.
+    pub images: Vec<(usize, u32, Tensor3<u8>)>,
+    /// A result the FPGA released.
+    pub result: Option<FingerResult>,
+    /// The EtherCAT cycle, in ticks on a cycle boundary.
+    pub cycle: Option<CycleStep>,
+    /// The world says the trial is over.
+    pub done: bool,
+}
+
+/// The whole in-hand system, advanced one tick per [`InHand::tick`] in the order of the
+/// module documentation. It owns every unit: camera rig, FPGA, firmware, bus, master, slave,
+/// controller and the three motors. The motors always tick: where they are not the actuator
+/// (a teleoperated hand closes instead), a [`World`] whose obstacles are all `None` and that
+/// ignores the [`HandState`] leaves them moving in free air, which changes nothing else.
+pub struct InHand {
+    system: ValidSystem,
+    rig: CameraRig,
+    fpga: Fpga,
+    firmware: Firmware,
+    bus: Bus,
+    master: Master,
+    slave: Slave,
+    controller: Controller,
+    motors: [Motor; 3],
+    hand: HandState,
+    outputs: Outputs,
+    pending: Vec<Exposed>,
+    halt_us: Option<f64>,
+    /// The next tick's index.
+    k: u64,
     keep_images: bool,
-) -> Result<RunLog, CameraError> {
-    let config = system.config();
-    let mut rig = CameraRig::new(config.camera, seed)?;
-    let mut bus = Bus::new(config.bus, inhand_rng::mix(seed, 0xb05));
-    let mut master = Master::new();
-    let mut slave = Slave::default();
-    let mut motors = [
-        Motor::new(config.hand.thumb),
-        Motor::new(config.hand.index),
-        Motor::new(config.hand.mrl),
-    ];
-    let mut hand = HandState::default();
-    let mut outputs = Outputs {
-        class: config.class,
-        command: GraspCommand::Hold,
-        cycle: 0,
-    };
-    let mut log = RunLog {
-        results: Vec::new(),
-        drops: Vec::new(),
-        exposures: Vec::new(),
-        trigger: None,
-        end_us: 0.0,
-        camera: CameraStats::default(),
-        bus: BusStats::default(),
-        master: MasterStats::default(),
-        loader: LoaderStats::default(),
-        control: ControlStats::default(),
-        trace: Vec::new(),
-        frame_bytes: 0,
-        frame_wire_us: 0.0,
-        images: Vec::new(),
-        cycles: Vec::new(),
-    };
-    let mut pending: Vec<Exposed> = Vec::new();
-    let cycle_ticks = system.cycle_ticks;
-    let mut halt_us = None;
-    let mut k: u64 = 0;
-    loop {
-        let now = k as f64 * config.tick_us;
+    trigger: Option<TriggerLog>,
+    frame_bytes: usize,
+    frame_wire_us: f64,
+}
+
+impl InHand {
+    /// The system at time 0; `seed` drives the cameras' and the bus's fault injection;
+    /// `keep_images` keeps every image and bus cycle in the steps.
+    pub fn new(
+        system: ValidSystem,
+        controller: Controller,
+        fpga: Fpga,
+        firmware: Firmware,
+        seed: u64,
+        keep_images: bool,
+    ) -> Result<Self, CameraError> {
+        let config = system.config();
+        Ok(Self {
+            rig: CameraRig::new(config.camera, seed)?,
+            bus: Bus::new(config.bus, inhand_rng::mix(seed, 0xb05)),
+            master: Master::new(),
+            slave: Slave::default(),
+            motors: [
+                Motor::new(config.hand.thumb),
+                Motor::new(config.hand.index),
+                Motor::new(config.hand.mrl),
+            ],
+            hand: HandState::default(),
+            outputs: Outputs {
+                class: config.class,
+                command: GraspCommand::Hold,
+                cycle: 0,
+            },
+            pending: Vec::new(),
+            halt_us: None,
+            k: 0,
+            keep_images,
+            trigger: None,
+            frame_bytes: 0,
+            frame_wire_us: 0.0,
+            system,
+            controller,
+            fpga,
+            firmware,
+        })
+    }
+
+    /// The time of the next tick, us.
+    pub fn now_us(&self) -> f64 {
+        self.k as f64 * self.system.config().tick_us
+    }
+
+    pub fn system(&self) -> &ValidSystem {
+        &self.system
+    }
+
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
+    pub fn firmware(&self) -> &Firmware {
+        &self.firmware
+    }
+
+    pub fn hand(&self) -> &HandState {
+        &self.hand
+    }
+
+    /// The controller's trigger on its way through the system.
+    pub fn trigger(&self) -> Option<&TriggerLog> {
+        self.trigger.as_ref()
+    }
+
+    /// Process-data frame size (FCS included), bytes, and its wire time, us (0 before the
+    /// first cycle).
+    pub fn frame(&self) -> (usize, f64) {
+        (self.frame_bytes, self.frame_wire_us)
+    }
+
+    /// Advance one tick with `world`; `None` once the tick's time is past `max_us` (nothing
+    /// advanced).
+    pub fn tick(&mut self, world: &mut dyn World) -> Option<Step> {
+        let config = *self.system.config();
+        let now = self.now_us();
         if now > config.max_us {
-            break;
+            return None;
         }
+        let mut step = Step {
+            now_us: now,
+            ..Default::default()
+        };
         // Cameras.
         let mut arrivals = Vec::new();
-        for e in rig.tick(now) {
+        for e in self.rig.tick(now) {
             match e {
                 CameraEvent::Expose {
                     seq,
@@ -349,25 +444,25 @@ pub fn run(
                     mid_us,
                     faults,
                 } => {
-                    log.exposures.push(start_us);
+                    step.exposures.push(start_us);
                     let images = world.capture(seq, mid_us, config.camera.exposure_us, &faults);
                     for (f, fault) in faults.iter().enumerate() {
                         if *fault == ImageFault::Dropped {
-                            log.drops.push((f, seq));
+                            step.drops.push((f, seq));
                         }
                     }
-                    pending.push((seq, mid_us, images));
+                    self.pending.push((seq, mid_us, images));
                 }
                 CameraEvent::ReadOut { seq, done_us } => {
-                    let Some(i) = pending.iter().position(|p| p.0 == seq) else {
+                    let Some(i) = self.pending.iter().position(|p| p.0 == seq) else {
                         continue;
                     };
-                    let (_, mid_us, images) = pending.remove(i);
+                    let (_, mid_us, images) = self.pending.remove(i);
                     for (finger, image) in images.into_iter().enumerate() {
                         match image {
                             Some(image) => {
-                                if keep_images {
-                                    log.images.push((finger, seq, image.clone()));
+                                if self.keep_images {
+                                    step.images.push((finger, seq, image.clone()));
                                 }
                                 arrivals.push(Job {
                                     finger,
@@ -377,85 +472,26 @@ pub fn run(
                                     image,
                                 });
                             }
-                            None => firmware.on_drop(finger, seq, mid_us, done_us),
+                            None => self.firmware.on_drop(finger, seq, mid_us, done_us),
                         }
                     }
                 }
             }
         }
         // FPGA and firmware.
-        if let Some(r) = fpga.tick(now, arrivals, firmware.loader_mut()) {
-            firmware.on_result(&r);
-            log.results.push(r);
+        if let Some(r) = self.fpga.tick(now, arrivals, self.firmware.loader_mut()) {
+            self.firmware.on_result(&r);
+            step.result = Some(r);
         }
         // EtherCAT cycle.
         let mut motor_commands: [Option<(bool, f64)>; 3] = [None; 3];
-        if k.is_multiple_of(cycle_ticks) {
-            let frame = master.send(outputs);
-            log.frame_bytes = frame.len();
-            log.frame_wire_us =
-                inhand_system::ethercat::frame::wire_us(frame.len(), config.bus.mbit_s);
-            let at_hand = now + bus_delay(&bus, frame.len()).0;
-            let sent = keep_images.then(|| frame.clone());
-            let out = bus.tick(frame, &mut slave, firmware.inputs(at_hand));
-            if let Some(o) = out.delivered
-                && let Some(cmd) = firmware.on_outputs(o)
-            {
-                let at = now + out.to_hand_us;
-                hand.command = cmd;
-                hand.command_at_us = Some(at);
-                let (close_tim, close_mrl) = match cmd {
-                    GraspCommand::Catch | GraspCommand::Pinch => (Some(true), Some(false)),
-                    GraspCommand::Power => (Some(true), Some(true)),
-                    GraspCommand::Open => (Some(false), Some(false)),
-                    GraspCommand::Hold => (None, None),
-                };
-                for (c, close) in motor_commands
-                    .iter_mut()
-                    .zip([close_tim, close_tim, close_mrl])
-                {
-                    *c = close.map(|close| (close, at));
-                }
-                if let Some(t) = &mut log.trigger
-                    && t.delivered_us.is_none()
-                    && cmd != GraspCommand::Hold
-                {
-                    t.delivered_us = Some(at);
-                }
-            }
-            let decoded_us = now + out.round_trip_us;
-            let data = master.receive(out.returned.as_deref()).ok();
-            if let Some(sent) = sent {
-                log.cycles.push(BusCycle {
-                    sent_us: now,
-                    sent,
-                    returned: out.returned.clone(),
-                    returned_us: decoded_us,
-                    outputs,
-                    inputs: data,
-                });
-            }
-            let decision = controller.cycle(decoded_us, data.as_ref());
-            if let Some(cmd) = decision.command {
-                outputs.command = cmd;
-                let decided_us = decoded_us + config.controller_us;
-                if decision.halt_arm {
-                    halt_us = Some(decided_us);
-                }
-                if log.trigger.is_none()
-                    && let Some(t) = controller.trigger()
-                {
-                    log.trigger = Some(TriggerLog {
-                        trigger: t.clone(),
-                        decided_us,
-                        delivered_us: None,
-                    });
-                }
-            }
+        if self.k.is_multiple_of(self.system.cycle_ticks) {
+            step.cycle = Some(self.cycle(now, &mut motor_commands));
         }
         // Motors and plants.
         let obstacles = world.obstacles();
-        let outs: Vec<MotorOut> = motors
+        let outs: Vec<MotorOut> = self
+            .motors
             .iter_mut()
             .zip(obstacles.into_iter().zip(motor_commands))
             .map(|(m, (obstacle_mm, command))| {
@@ -468,23 +504,162 @@ pub fn run(
                 )
             })
             .collect();
-        hand.thumb = outs[0];
-        hand.index = outs[1];
-        hand.mrl = outs[2];
-        if world.step(now, &hand, halt_us) {
-            log.end_us = now;
+        self.hand.thumb = outs[0];
+        self.hand.index = outs[1];
+        self.hand.mrl = outs[2];
+        step.done = world.step(now, &self.hand, self.halt_us);
+        self.k += 1;
+        Some(step)
+    }
+
+    /// One EtherCAT cycle at `now`: the frame out and back, the firmware's commands to the
+    /// motors, the controller's decision.
+    fn cycle(&mut self, now: f64, motor_commands: &mut [Option<(bool, f64)>; 3]) -> CycleStep {
+        let config = *self.system.config();
+        let frame = self.master.send(self.outputs);
+        self.frame_bytes = frame.len();
+        self.frame_wire_us =
+            inhand_system::ethercat::frame::wire_us(frame.len(), config.bus.mbit_s);
+        let at_hand = now + bus_delay(&self.bus, frame.len()).0;
+        let sent = self.keep_images.then(|| frame.clone());
+        let out = self
+            .bus
+            .tick(frame, &mut self.slave, self.firmware.inputs(at_hand));
+        if let Some(o) = out.delivered
+            && let Some(cmd) = self.firmware.on_outputs(o)
+        {
+            let at = now + out.to_hand_us;
+            self.hand.command = cmd;
+            self.hand.command_at_us = Some(at);
+            let (close_tim, close_mrl) = match cmd {
+                GraspCommand::Catch | GraspCommand::Pinch => (Some(true), Some(false)),
+                GraspCommand::Power => (Some(true), Some(true)),
+                GraspCommand::Open => (Some(false), Some(false)),
+                GraspCommand::Hold => (None, None),
+            };
+            for (c, close) in motor_commands
+                .iter_mut()
+                .zip([close_tim, close_tim, close_mrl])
+            {
+                *c = close.map(|close| (close, at));
+            }
+            if let Some(t) = &mut self.trigger
+                && t.delivered_us.is_none()
+                && cmd != GraspCommand::Hold
+            {
+                t.delivered_us = Some(at);
+            }
+        }
+        let decoded_us = now + out.round_trip_us;
+        let data = self.master.receive(out.returned.as_deref()).ok();
+        let bus = sent.map(|sent| BusCycle {
+            sent_us: now,
+            sent,
+            returned: out.returned.clone(),
+            returned_us: decoded_us,
+            outputs: self.outputs,
+            inputs: data,
+        });
+        let decision = self.controller.cycle(decoded_us, data.as_ref());
+        let decided_us = decoded_us + config.controller_us;
+        if let Some(cmd) = decision.command {
+            self.outputs.command = cmd;
+            if decision.halt_arm {
+                self.halt_us = Some(decided_us);
+            }
+            if self.trigger.is_none()
+                && let Some(t) = self.controller.trigger()
+            {
+                self.trigger = Some(TriggerLog {
+                    trigger: t.clone(),
+                    decided_us,
+                    delivered_us: None,
+                });
+            }
+        }
+        CycleStep {
+            decoded_us,
+            inputs: data,
+            decision,
+            decided_us,
+            bus,
+        }
+    }
+
+    /// The units' counters and the controller's trace into `log`.
+    pub fn finish(&self, log: &mut RunLog) {
+        log.trigger = self.trigger.clone();
+        log.camera = self.rig.stats();
+        log.bus = self.bus.stats();
+        log.master = self.master.stats();
+        log.loader = self.firmware.loader().stats();
+        log.control = self.controller.stats();
+        log.trace = self.controller.trace().to_vec();
+        (log.frame_bytes, log.frame_wire_us) = self.frame();
+    }
+}
+
+impl RunLog {
+    /// An empty log.
+    pub fn empty() -> Self {
+        Self {
+            results: Vec::new(),
+            drops: Vec::new(),
+            exposures: Vec::new(),
+            trigger: None,
+            end_us: 0.0,
+            camera: CameraStats::default(),
+            bus: BusStats::default(),
+            master: MasterStats::default(),
+            loader: LoaderStats::default(),
+            control: ControlStats::default(),
+            trace: Vec::new(),
+            frame_bytes: 0,
+            frame_wire_us: 0.0,
+            images: Vec::new(),
+            cycles: Vec::new(),
+        }
+    }
+
+    /// Add one tick's step.
+    pub fn push(&mut self, step: Step) {
+        self.exposures.extend(step.exposures);
+        self.drops.extend(step.drops);
+        self.images.extend(step.images);
+        self.results.extend(step.result);
+        if let Some(bus) = step.cycle.and_then(|c| c.bus) {
+            self.cycles.push(bus);
+        }
+        self.end_us = step.now_us;
+    }
+}
+
+/// Run one trial until the world says it is over or `max_us`: a loop over [`InHand::tick`].
+pub fn run(
+    system: &ValidSystem,
+    world: &mut dyn World,
+    controller: Controller,
+    fpga: Fpga,
+    firmware: Firmware,
+    seed: u64,
+    keep_images: bool,
+) -> Result<RunLog, CameraError> {
+    let inhand = InHand::new(*system, controller, fpga, firmware, seed, keep_images)?;
+    Ok(run_system(inhand, world))
+}
+
+/// Tick `inhand` until `world` says the trial is over or the run's `max_us`.
+pub fn run_system(mut inhand: InHand, world: &mut dyn World) -> RunLog {
+    let mut log = RunLog::empty();
+    while let Some(step) = inhand.tick(world) {
+        let done = step.done;
+        log.push(step);
+        if done {
             break;
         }
-        log.end_us = now;
-        k += 1;
     }
-    log.camera = rig.stats();
-    log.bus = bus.stats();
-    log.master = master.stats();
-    log.loader = firmware.loader().stats();
-    log.control = controller.stats();
-    log.trace = controller.trace().to_vec();
-    Ok(log)
+    inhand.finish(&mut log);
+    log
 }
 
 /// Wire time to the hand and back for a frame of `len` bytes, us.

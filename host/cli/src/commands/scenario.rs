@@ -18,6 +18,7 @@ use inhand_scenario::plot::{CatchFigure, TraceFigure};
 use inhand_scenario::{Experiment, Faults, Setup, run_trials};
 use inhand_system::ethercat::load::{self, LoadRow};
 use inhand_system::ethercat::pdo::{FINGER_NAMES, FINGERS};
+use inhand_system::fpga::EngineKind;
 use inhand_system::mcu::FlashImage;
 use inhand_system::mcu::flash::{FlashObject, STM32H753_FLASH_BYTES};
 use quant::package::Package;
@@ -104,11 +105,31 @@ struct Common {
     /// Share of EtherCAT frames corrupted.
     #[arg(long, default_value_t = 0.0)]
     ethercat_corrupt: f64,
+    /// The FPGA's engine: the cycle-accurate simulator, or the golden model's mask with the
+    /// event-level cycle count (the same masks; the same times on clean transfers).
+    #[arg(long, value_enum, default_value_t = Accelerator::Cycle)]
+    accelerator: Accelerator,
     #[command(flatten)]
     rec: RecordArgs,
     /// Capture every EtherCAT frame sent and returned as a pcap file for Wireshark.
     #[arg(long, value_name = "FILE.pcap")]
     pcap: Option<PathBuf>,
+}
+
+/// `--accelerator cycle|estimate`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum Accelerator {
+    Cycle,
+    Estimate,
+}
+
+impl From<Accelerator> for EngineKind {
+    fn from(a: Accelerator) -> Self {
+        match a {
+            Accelerator::Cycle => EngineKind::Cycle,
+            Accelerator::Estimate => EngineKind::Estimate,
+        }
+    }
 }
 
 fn parse_finger(s: &str) -> Result<usize, String> {
@@ -279,6 +300,7 @@ fn run_arm<E: Arm>(experiment: &E, c: &Common) -> Result<()> {
         ethercat_corrupt: c.ethercat_corrupt,
     };
     setup.paint = c.paint;
+    setup.accelerator = c.accelerator.into();
     let mut sinks = c.rec.open(c.pcap.as_deref())?;
     setup.keep_images = sinks.mcap.is_some() || sinks.pcap.is_some();
     let trials = c.trials.unwrap_or(E::PAPER_TRIALS);
