@@ -424,7 +424,7 @@ pub mod scenario {
     use inhand_system::ethercat::frame::FCS_BYTES;
     use inhand_system::ethercat::pdo::{FINGER_NAMES, FINGERS};
 
-    struct Channels {
+    pub struct Channels {
         images: [Channel<CompressedImage>; FINGERS],
         counts: Channel<PixelCount>,
         process_data: Channel<ProcessData>,
@@ -444,7 +444,7 @@ pub mod scenario {
     }
 
     impl Channels {
-        fn new(rec: &mut Recorder) -> Result<Self> {
+        pub fn new(rec: &mut Recorder) -> Result<Self> {
             let mut images = Vec::with_capacity(FINGERS);
             for topic in IMAGE_TOPICS {
                 images.push(rec.channel(topic, &[])?);
@@ -485,7 +485,8 @@ pub mod scenario {
         Ok(())
     }
 
-    fn trial(rec: &mut Recorder, c: &mut Channels, log: &RunLog, offset: f64) -> Result<()> {
+    /// One run's log, its times shifted by `offset` (us).
+    pub fn trial(rec: &mut Recorder, c: &mut Channels, log: &RunLog, offset: f64) -> Result<()> {
         let mut img = CompressedImage {
             format: Cow::Borrowed("png"),
             ..Default::default()

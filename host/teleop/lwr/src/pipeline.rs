@@ -274,6 +274,12 @@ impl Pipeline {
         &self.robot
     }
 
+    /// The robot PC, for a unit beside the chain that commands the hand (the in-hand grasp
+    /// trigger: [`RobotPc::close_hand`]).
+    pub fn robot_mut(&mut self) -> &mut RobotPc {
+        &mut self.robot
+    }
+
     pub fn logic(&self) -> &CommandLogic {
         &self.logic
     }

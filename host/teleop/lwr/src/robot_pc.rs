@@ -148,6 +148,8 @@ pub struct RobotPc {
     retreat_m: f64,
     wall: Duration,
     phase: Option<Phase>,
+    /// A grasp closed from outside the camera PC's commands ([`RobotPc::close_hand`]).
+    closed_by: Option<GraspType>,
     stats: RobotPcStats,
 }
 
@@ -213,6 +215,7 @@ impl RobotPc {
             retreat_m: config.retreat_m,
             wall: config.wall_wait,
             phase: None,
+            closed_by: None,
             stats: RobotPcStats::default(),
         })
     }
@@ -238,6 +241,21 @@ impl RobotPc {
         &self.mapping
     }
 
+    /// Close the hand on `grasp` now, outside the camera PC's commands (the in-hand grasp
+    /// trigger, through its arbiter: `docs/teleop/trigger.md` section 5). The hand keeps the
+    /// grasp through the REACH commands that follow, until the camera PC's own grasp replaces
+    /// it or a RELEASE, IDLE or CALIB command opens the hand. False when the database has no
+    /// such grasp.
+    pub fn close_hand(&mut self, grasp: GraspType) -> bool {
+        let Some(e) = self.db.entry(grasp) else {
+            return false;
+        };
+        self.hand_target = e.target;
+        self.object = true;
+        self.closed_by = Some(grasp);
+        true
+    }
+
     /// Turns one fresh camera command into arm and hand targets.
     fn take(&mut self, c: &CameraCommand) {
         self.phase = Some(c.phase);
@@ -245,9 +263,11 @@ impl RobotPc {
             Phase::Calib | Phase::Idle => {
                 self.reach = None;
                 self.object = false;
+                self.closed_by = None;
                 self.hand_target = [0.0; HAND_JOINTS];
                 return;
             }
+            Phase::Reach if self.closed_by.is_some() => {}
             Phase::Reach => {
                 self.object = false;
                 self.hand_target = [0.0; HAND_JOINTS];
@@ -256,11 +276,13 @@ impl RobotPc {
                 if let Some(e) = c.grasp.and_then(|g| self.db.entry(g)) {
                     self.hand_target = e.target;
                     self.object = true;
+                    self.closed_by = None;
                 }
             }
             Phase::Release => {
                 self.hand_target = [0.0; HAND_JOINTS];
                 self.object = false;
+                self.closed_by = None;
             }
         }
         let (Some(q), Some(w)) = (c.quadrant, c.wrist_m) else {
@@ -382,9 +404,8 @@ impl RobotPc {
     }
 
     fn last_grasp(&self) -> Option<&crate::hand::GraspEntry> {
-        self.t2
-            .newest()
-            .and_then(|n| n.command.grasp)
+        self.closed_by
+            .or_else(|| self.t2.newest().and_then(|n| n.command.grasp))
             .and_then(|g| self.db.entry(g))
     }
 

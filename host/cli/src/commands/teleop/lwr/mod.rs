@@ -6,6 +6,7 @@
 pub mod hand;
 pub mod reach;
 pub mod run;
+pub mod trigger;
 pub mod vision;
 
 use anyhow::Result;

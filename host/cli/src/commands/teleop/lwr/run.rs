@@ -54,6 +54,8 @@ pub struct Args {
     rec: RecordArgs,
     #[command(flatten)]
     pcap: PcapArgs,
+    #[command(flatten)]
+    trigger: super::trigger::TriggerArgs,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -80,6 +82,9 @@ pub fn run(a: Args) -> Result<()> {
         MarkerSource::Camera
     };
     c.faults.t2 = super::t2_faults(a.seed, a.faults);
+    if a.trigger.grasp_trigger.is_some() {
+        return super::trigger::run(&a.trigger, c, a.seed, a.json, &a.rec);
+    }
     let mut sinks = a.rec.open(a.pcap.pcap.as_deref())?;
     let mut tap = sinks.tap();
     let r = Pipeline::new(c)?.run_with(&mut |t, d| tap.write(t, d))?;
