@@ -288,7 +288,7 @@ impl<G: Copy + PartialEq> Arbiter<G> {
                 Reason::RefusedOperatorRelease
             } else if t.flagged {
                 Reason::RefusedFlagged
-            } else if !(age_ms <= self.config.config.max_age_ms) {
+            } else if age_ms.is_nan() || age_ms > self.config.config.max_age_ms {
                 Reason::RefusedStale
             } else if !i.armed {
                 Reason::RefusedNotArmed

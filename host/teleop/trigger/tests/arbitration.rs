@@ -23,7 +23,10 @@ enum Fault {
     Lost(u32),
 }
 
-fn script() -> impl Strategy<Value = Vec<(bool, Operator<u8>, Option<(u8, Fault)>)>> {
+/// One tick of a script: armed, the operator's command, and the trigger (evidence age, fault).
+type ScriptTick = (bool, Operator<u8>, Option<(u8, Fault)>);
+
+fn script() -> impl Strategy<Value = Vec<ScriptTick>> {
     let interval = (
         any::<bool>(),
         prop_oneof![
