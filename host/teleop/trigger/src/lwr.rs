@@ -25,7 +25,6 @@ use inhand_rng::Rng;
 use inhand_scenario::handover::HandoverConfig;
 use inhand_scenario::system::{InHand, RunLog};
 use inhand_scenario::{ScenarioError, Setup};
-use inhand_system::ethercat::pdo::{FINGERS, Inputs as ProcessData};
 use inhand_teleop::kin::Robot;
 use inhand_teleop_lwr::code::{GraspType, Phase, Quadrant};
 use inhand_teleop_lwr::ik::{IkError, LwrIk};
@@ -115,19 +114,8 @@ pub struct HandoverRun {
     pub reaction_s: f64,
     /// The trigger is used (false: the operator's gesture path alone).
     pub trigger: bool,
-    /// Keep the per-step records (for recordings).
+    /// Keep the pipeline's steps in the trial (for recordings and checks).
     pub keep_steps: bool,
-}
-
-/// One pipeline step's in-hand view, for recordings.
-#[derive(Clone, Debug, Serialize)]
-pub struct StepRecord {
-    pub t_s: f64,
-    /// Per finger slot: positive pixels of the latest result (None: no camera or no result).
-    pub positive: [Option<u32>; FINGERS],
-    /// The process data decoded in this step's last EtherCAT cycle.
-    #[serde(skip)]
-    pub inputs: Option<ProcessData>,
 }
 
 /// Everything a trial recorded.
@@ -151,8 +139,6 @@ pub struct HandoverTrial {
     /// The pipeline's steps (when kept).
     #[serde(skip)]
     pub ticks: Vec<PipelineTick>,
-    #[serde(skip)]
-    pub steps: Vec<StepRecord>,
 }
 
 /// The drill's pose at `t_s`: at the reach's end point, `depth` ahead of the fingertip plane
@@ -253,14 +239,11 @@ impl HandoverRun {
             ((end_s - self.inhand_from_s).max(0.0) + 0.01) * 1e6,
         )?;
         let mut log = RunLog::empty();
-        let mut positive = [None; FINGERS];
-        let mut last_inputs = None;
         let mut fired: Option<InHandTrigger> = None;
         let mut reported = false;
         let mut last_grasp: Option<GraspType> = None;
         let mut decisions = Vec::new();
         let mut ticks = Vec::new();
-        let mut steps = Vec::new();
         let (mut event_s, mut trigger_s, mut operator_s) = (None, None, None);
         let mut by_trigger = false;
         let within = |hand: &Isometry3<f64>, o: &Isometry3<f64>| {
@@ -294,27 +277,20 @@ impl HandoverRun {
                 let Some(step) = inhand.tick(&mut world) else {
                     break;
                 };
-                if let Some(r) = &step.result {
-                    positive[r.finger] = r.positive;
-                }
-                if let Some(c) = &step.cycle {
-                    last_inputs = c.inputs;
-                    if c.decision.command.is_some()
-                        && !reported
-                        && let Some(t) = inhand.controller().trigger()
-                    {
-                        reported = true;
-                        let data = c.inputs;
-                        let flagged = data.is_none_or(|d| {
-                            d.errors != 0
-                                || t.evidence.iter().any(|e| !d.fingers[e.finger].usable())
-                        });
-                        fired = Some(InHandTrigger {
-                            decoded_us: c.decoded_us + offset_us,
-                            evidence_age_ms: t.evidence.iter().map(|e| e.age_ms).max().unwrap_or(0),
-                            flagged,
-                        });
-                    }
+                if let Some(c) = &step.cycle
+                    && c.decision.command.is_some()
+                    && !reported
+                    && let Some(t) = inhand.controller().trigger()
+                {
+                    reported = true;
+                    let flagged = c.inputs.is_none_or(|d| {
+                        d.errors != 0 || t.evidence.iter().any(|e| !d.fingers[e.finger].usable())
+                    });
+                    fired = Some(InHandTrigger {
+                        decoded_us: c.decoded_us + offset_us,
+                        evidence_age_ms: t.evidence.iter().map(|e| e.age_ms).max().unwrap_or(0),
+                        flagged,
+                    });
                 }
                 log.push(step);
             }
@@ -346,11 +322,6 @@ impl HandoverRun {
             }
             decisions.extend(out.decisions);
             if self.keep_steps {
-                steps.push(StepRecord {
-                    t_s,
-                    positive: std::array::from_fn(|f| positive[f].filter(|_| mount.fingers()[f])),
-                    inputs: last_inputs,
-                });
                 ticks.push(tick);
             }
         }
@@ -388,7 +359,6 @@ impl HandoverRun {
             arbiter: arbiter.stats(),
             inhand: log,
             ticks,
-            steps,
         })
     }
 }
