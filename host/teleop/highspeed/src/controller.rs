@@ -9,7 +9,11 @@
 //! (a jump of more than 0.5 rad from the prediction is replaced by the prediction, up to three
 //! ticks in a row) and computes `tau = kp (theta_d - theta) + kd (0 - theta')`, saturated. A
 //! reference given directly ([`Controller::set_reference`]) must be finite and is clamped into
-//! the joint limits.
+//! the joint limits. A posture commanded from outside the image pipeline
+//! ([`Controller::command_posture`], the in-hand grasp trigger's path) becomes the reference
+//! until the operator's debounced label next *changes*: the pipeline's label switches the
+//! posture on its edges, so an operator who keeps the hand open does not undo a commanded
+//! grasp, and an operator who opens after a grasp always releases it.
 
 use inhand_teleop::clock::Time;
 use inhand_teleop::transport::watchdog::{Health, Watchdog, WatchdogConfig, WatchdogError};
@@ -210,6 +214,9 @@ pub struct ControlOutput {
     pub label: Option<GraspLabel>,
     /// A datagram of this tick switched the posture.
     pub switched: bool,
+    /// The operator's newest debounced label (from the datagrams; `None` before any and
+    /// after a timeout).
+    pub operator: Option<GraspLabel>,
 }
 
 /// Counters.
@@ -227,6 +234,8 @@ pub struct ControllerStats {
     pub glitch_runs_accepted: u64,
     pub hold_ticks: u64,
     pub opening_ticks: u64,
+    /// Postures commanded from outside the image pipeline.
+    pub commands: u64,
     pub link: ReceiverStats,
 }
 
@@ -238,6 +247,7 @@ pub struct Controller {
     watchdog: Watchdog,
     reference: [f64; JOINTS],
     label: Option<GraspLabel>,
+    operator: Option<GraspLabel>,
     theta: Option<[f64; JOINTS]>,
     omega: [f64; JOINTS],
     rejected_run: [u8; JOINTS],
@@ -253,6 +263,7 @@ impl Controller {
             watchdog: Watchdog::new(config.watchdog, now),
             reference: config.spec.postures[0],
             label: None,
+            operator: None,
             theta: None,
             omega: [0.0; JOINTS],
             rejected_run: [0; JOINTS],
@@ -281,6 +292,21 @@ impl Controller {
             self.reference[i] = c;
         }
         Ok(())
+    }
+
+    /// Makes `label`'s posture the reference now (a step input), from outside the image
+    /// pipeline: it holds until the operator's debounced label next changes (an operator
+    /// opening after a grasp releases it) or the watchdog opens the hand. Not during a
+    /// timeout: with no operator to release it a commanded grasp would never open, so it is
+    /// refused (`false`).
+    pub fn command_posture(&mut self, label: GraspLabel) -> bool {
+        if self.timed_out {
+            return false;
+        }
+        self.stats.commands += 1;
+        self.label = Some(label);
+        self.reference = self.config.spec.postures[usize::from(label.number())];
+        true
     }
 
     /// The filtered angles, and which joints were re-initialised (a jump believed: their
@@ -333,7 +359,8 @@ impl Controller {
             }
             match d.label {
                 Some(label) if d.flags.contains(Flags::STABLE) => {
-                    if self.label != Some(label) {
+                    if self.operator != Some(label) {
+                        self.operator = Some(label);
                         self.label = Some(label);
                         self.reference = self.config.spec.postures[usize::from(label.number())];
                         self.stats.switches += 1;
@@ -351,6 +378,7 @@ impl Controller {
                     self.timed_out = true;
                     self.receiver.restart();
                     self.label = None;
+                    self.operator = None;
                 }
                 self.stats.opening_ticks += 1;
                 let step = self.config.spec.open_rate_rad_s * PERIOD_S;
@@ -388,6 +416,7 @@ impl Controller {
             health,
             label: self.label,
             switched,
+            operator: self.operator,
         }
     }
 
@@ -721,6 +750,65 @@ mod tests {
         assert_eq!((s.glitches_rejected, s.glitch_runs_accepted), (30, 10));
         let out = c.tick(Time::from_millis(8), &[], &[f64::NAN; JOINTS]);
         assert!(out.torque.iter().all(|t| t.is_finite()));
+    }
+
+    #[test]
+    fn a_commanded_posture_holds_until_the_operator_label_changes() {
+        let (_, spec) = setup();
+        let mut c = Controller::new(ControllerConfig::new(spec).unwrap(), Time::ZERO);
+        let enc = [0.0; JOINTS];
+        let open = |seq| datagram(seq, Some(GraspLabel::NonGrasp), true);
+        let out = c.tick(Time::ZERO, &[open(0)], &enc);
+        assert_eq!(
+            (out.label, out.operator),
+            (Some(GraspLabel::NonGrasp), out.label)
+        );
+        assert!(c.command_posture(GraspLabel::Power));
+        assert_eq!(c.reference(), spec.postures[1]);
+        // The operator keeps the hand open: the commanded grasp holds.
+        for seq in 1..20 {
+            let out = c.tick(Time::from_millis(u64::from(seq)), &[open(seq)], &enc);
+            assert_eq!(out.reference, spec.postures[1]);
+            assert_eq!(out.label, Some(GraspLabel::Power));
+            assert_eq!(out.operator, Some(GraspLabel::NonGrasp));
+            assert!(!out.switched);
+        }
+        // The operator grasps (no change of posture), then opens: the release wins.
+        let out = c.tick(
+            Time::from_millis(20),
+            &[datagram(20, Some(GraspLabel::Power), true)],
+            &enc,
+        );
+        assert_eq!(out.reference, spec.postures[1]);
+        let out = c.tick(Time::from_millis(21), &[open(21)], &enc);
+        assert!(out.switched);
+        assert_eq!(out.reference, spec.postures[0]);
+        assert_eq!(c.stats().commands, 1);
+        // A direct open datagram edge after a command also releases it.
+        assert!(c.command_posture(GraspLabel::Precision));
+        let out = c.tick(
+            Time::from_millis(22),
+            &[datagram(22, Some(GraspLabel::Power), true)],
+            &enc,
+        );
+        assert_eq!(out.reference, spec.postures[1], "the operator's edge wins");
+    }
+
+    #[test]
+    fn no_command_is_taken_while_the_link_is_timed_out() {
+        let (_, spec) = setup();
+        let mut c = Controller::new(ControllerConfig::new(spec).unwrap(), Time::ZERO);
+        let enc = [0.0; JOINTS];
+        c.tick(
+            Time::ZERO,
+            &[datagram(0, Some(GraspLabel::NonGrasp), true)],
+            &enc,
+        );
+        let out = c.tick(Time::from_millis(600), &[], &enc);
+        assert_eq!((out.health, out.operator), (Health::TimedOut, None));
+        assert!(!c.command_posture(GraspLabel::Power));
+        assert_eq!(c.reference(), spec.postures[0]);
+        assert_eq!(c.stats().commands, 0);
     }
 
     proptest! {

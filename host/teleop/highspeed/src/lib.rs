@@ -6,6 +6,7 @@
 //! 10-DoF three-finger hand.
 
 pub mod camera;
+pub mod catch;
 pub mod cnn;
 pub mod cnn_dataset;
 pub mod cnn_worker;

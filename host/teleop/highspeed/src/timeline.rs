@@ -53,6 +53,8 @@ pub enum TimelineError {
     NotAGrasp(&'static str),
     #[error("closure_ms = {0}: must be finite and in [10, 2000]")]
     Closure(f64),
+    #[error("onset_ms = {0}: must be finite and not negative")]
+    Onset(f64),
 }
 
 /// One run's parameters.
@@ -95,6 +97,8 @@ pub struct TickRecord {
     pub raw: Option<GraspLabel>,
     /// The debounced label sent.
     pub decided: Option<GraspLabel>,
+    /// The pipeline is armed for a grasp trigger: the debounced label is non-grasp.
+    pub armed: bool,
     pub control: ControlOutput,
     /// Joint angles after this tick, rad.
     pub theta: [f64; JOINTS],
@@ -113,6 +117,7 @@ pub struct Teleop {
     controller: Controller,
     plant: HandPlant,
     frame: u64,
+    decided: Option<GraspLabel>,
 }
 
 impl Teleop {
@@ -137,6 +142,7 @@ impl Teleop {
             controller: Controller::new(ControllerConfig::new(controller)?, Time::ZERO),
             plant: HandPlant::new(plant, [0.0; JOINTS])?,
             frame: 0,
+            decided: None,
         })
     }
 
@@ -149,6 +155,7 @@ impl Teleop {
             .ok()
             .map(|f| self.tree.predict(&f));
         let decision = self.debounce.process(raw);
+        self.decided = decision.label;
         let out = Outgoing {
             t_exposure_end_ns: now.as_nanos(),
             label: decision.label,
@@ -175,9 +182,32 @@ impl Teleop {
             frame: self.frame - 1,
             raw,
             decided: decision.label,
+            armed: armed(decision.label),
             control,
             theta: self.plant.angles(),
         })
+    }
+
+    /// The pipeline's arming rule for a grasp trigger: the debounced label of the last frame
+    /// is non-grasp (the operator's open hand, stable for the debounce's N + 1 frames).
+    pub fn armed(&self) -> bool {
+        armed(self.decided)
+    }
+
+    /// A posture commanded from outside the image pipeline (the grasp trigger), taken by the
+    /// controller at once ([`Controller::command_posture`]); `false` when refused.
+    pub fn command(&mut self, label: GraspLabel) -> bool {
+        self.controller.command_posture(label)
+    }
+
+    /// The hand's joint angles now, rad.
+    pub fn angles(&self) -> [f64; JOINTS] {
+        self.plant.angles()
+    }
+
+    /// Frames run so far (the next frame's exposure ends at this many ms).
+    pub fn frames(&self) -> u64 {
+        self.frame
     }
 
     pub fn controller(&self) -> &Controller {
@@ -189,43 +219,91 @@ impl Teleop {
     }
 }
 
-/// The synthetic operator (profile `adult_m`, hand upright) closing from the open hand to the
-/// grasp's nominal pose along a minimum-jerk path of `closure_ms`, then holding it: for each
-/// 1 ms frame the joint angles and the six points as the CNN would give them (ground truth
-/// plus the training set's CNN-like error). Also the open hand's points for calibration.
+/// The synthetic operator (profile `adult_m`, hand upright) holding the hand open until
+/// `onset_ms`, then closing to the grasp's nominal pose along a minimum-jerk path of
+/// `closure_ms` and holding it: frame by frame, the joint angles' closure fraction and the
+/// six points as the CNN would give them (ground truth plus the training set's CNN-like
+/// error, drawn in frame order from the seed).
+pub struct Gesture {
+    scene: Scene,
+    noise: OracleNoise,
+    rng: Rng,
+    open: [f64; HUMAN_JOINTS],
+    target: [f64; HUMAN_JOINTS],
+    onset_ms: f64,
+    closure_ms: f64,
+    calibration: HandPoints,
+}
+
+impl Gesture {
+    /// `onset_ms` must be finite and not negative, `closure_ms` in [10, 2000], the grasp
+    /// power or precision.
+    pub fn new(
+        grasp: GraspLabel,
+        onset_ms: f64,
+        closure_ms: f64,
+        seed: u64,
+    ) -> Result<Self, TimelineError> {
+        if grasp == GraspLabel::NonGrasp {
+            return Err(TimelineError::NotAGrasp(grasp.name()));
+        }
+        if !(closure_ms.is_finite() && (10.0..=2000.0).contains(&closure_ms)) {
+            return Err(TimelineError::Closure(closure_ms));
+        }
+        if !(onset_ms.is_finite() && onset_ms >= 0.0) {
+            return Err(TimelineError::Onset(onset_ms));
+        }
+        let scene = Scene::new(
+            Profile::builtin("adult_m").map_err(DatasetError::from)?,
+            0.0,
+        )?;
+        let noise = OracleNoise::new(seed);
+        let mut rng = Rng::new(mix(seed, 0x71e));
+        let calibration = noise.apply(&scene.truth_points(&open_hand()), &open_hand(), &mut rng);
+        Ok(Gesture {
+            open: open_hand().to_array(),
+            target: poses::model(grasp).at(1.0).to_array(),
+            scene,
+            noise,
+            rng,
+            onset_ms,
+            closure_ms,
+            calibration,
+        })
+    }
+
+    /// The open hand's points, for the features' calibration.
+    pub fn calibration(&self) -> HandPoints {
+        self.calibration
+    }
+
+    /// The closure fraction (0 open, 1 the grasp) at `t_ms` from the start.
+    pub fn closure_at(&self, t_ms: f64) -> f64 {
+        min_jerk(((t_ms - self.onset_ms) / self.closure_ms).clamp(0.0, 1.0))
+    }
+
+    /// The frame whose exposure ends at `t_ms`: its closure fraction and points. Call it
+    /// once per frame, in order (the CNN-like noise is drawn in frame order).
+    pub fn frame(&mut self, t_ms: f64) -> (f64, HandPoints) {
+        let s = self.closure_at(t_ms);
+        let mut q = [0.0; HUMAN_JOINTS];
+        for (i, q) in q.iter_mut().enumerate() {
+            *q = self.open[i] + (self.target[i] - self.open[i]) * s;
+        }
+        let joints = JointAngles::from_array(&q);
+        let truth = self.scene.truth_points(&joints);
+        (s, self.noise.apply(&truth, &joints, &mut self.rng))
+    }
+}
+
+/// The operator closing from the first frame on ([`Gesture`] with onset 0): the open hand's
+/// points for calibration and every frame of `spec`.
 pub fn closure_frames(
     spec: &TimelineSpec,
 ) -> Result<(HandPoints, Vec<(f64, HandPoints)>), TimelineError> {
-    if spec.grasp == GraspLabel::NonGrasp {
-        return Err(TimelineError::NotAGrasp(spec.grasp.name()));
-    }
-    if !(spec.closure_ms.is_finite() && (10.0..=2000.0).contains(&spec.closure_ms)) {
-        return Err(TimelineError::Closure(spec.closure_ms));
-    }
-    let scene = Scene::new(
-        Profile::builtin("adult_m").map_err(DatasetError::from)?,
-        0.0,
-    )?;
-    let noise = OracleNoise::new(spec.seed);
-    let mut rng = Rng::new(mix(spec.seed, 0x71e));
-    let open = open_hand().to_array();
-    let target = poses::model(spec.grasp).at(1.0).to_array();
-    let calib = noise.apply(&scene.truth_points(&open_hand()), &open_hand(), &mut rng);
-    let frames = (0..spec.frames)
-        .map(|k| {
-            let s = min_jerk((k as f64 / spec.closure_ms).min(1.0));
-            let mut q = [0.0; HUMAN_JOINTS];
-            for i in 0..HUMAN_JOINTS {
-                q[i] = open[i] + (target[i] - open[i]) * s;
-            }
-            let joints = JointAngles::from_array(&q);
-            (
-                s,
-                noise.apply(&scene.truth_points(&joints), &joints, &mut rng),
-            )
-        })
-        .collect();
-    Ok((calib, frames))
+    let mut gesture = Gesture::new(spec.grasp, 0.0, spec.closure_ms, spec.seed)?;
+    let frames = (0..spec.frames).map(|k| gesture.frame(k as f64)).collect();
+    Ok((gesture.calibration(), frames))
 }
 
 /// The measured timeline, ms from the start of the human motion unless said otherwise.
@@ -267,6 +345,11 @@ pub struct TimelineReport {
     pub raw: Vec<u8>,
     pub decided: Vec<u8>,
     pub controller: Vec<u8>,
+}
+
+/// The arming rule: a debounced non-grasp label.
+pub fn armed(decided: Option<GraspLabel>) -> bool {
+    decided == Some(GraspLabel::NonGrasp)
 }
 
 fn label_number(l: Option<GraspLabel>) -> u8 {
