@@ -21,6 +21,7 @@ pub mod rig;
 pub mod select;
 pub mod servo;
 pub mod setup;
+pub mod trigger;
 pub mod truth;
 
 /// Servo channels: thumb, index, middle, ring, little, wrist (PCA9685 outputs 0..=5).

@@ -123,6 +123,17 @@ impl Channels {
         ServoAngle(c.min_deg + n * (c.max_deg - c.min_deg))
     }
 
+    /// The flexion in [0, 1] (1 = extended) that channel `k`'s angle `deg` stands for: the
+    /// inverse of [`Channels::angle`], clamped (NaN reads as the range's middle, 0.5).
+    pub fn flexion(&self, k: usize, deg: f64) -> f64 {
+        let c = self.0[k];
+        if deg.is_nan() {
+            return 0.5;
+        }
+        let n = ((deg - c.min_deg) / (c.max_deg - c.min_deg)).clamp(0.0, 1.0);
+        if c.invert { 1.0 - n } else { n }
+    }
+
     /// `deg` clamped into channel `k`'s range (NaN goes to the range's middle).
     pub fn clamp(&self, k: usize, deg: f64) -> ServoAngle {
         let c = self.0[k];
@@ -295,6 +306,14 @@ mod tests {
     }
 
     proptest! {
+        /// `flexion` inverts `angle` on every channel of both conventions.
+        #[test]
+        fn flexion_inverts_angle(n in 0.0f64..=1.0, k in 0usize..CHANNELS, stock in proptest::bool::ANY) {
+            let ch = if stock { Channels::uhand_stock() } else { Channels::paper() };
+            let back = ch.flexion(k, ch.angle(k, n).deg());
+            prop_assert!((back - n).abs() < 1e-9, "{} {}", back, n);
+        }
+
         /// Whatever reaches the mapping (NaN included), every pulse lies inside the channel's
         /// range mapped through the pulse map, and the inverse map gives the angle back to
         /// within half a microsecond.
