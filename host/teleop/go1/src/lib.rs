@@ -16,3 +16,4 @@ pub mod mission;
 pub mod mycobot;
 pub mod pipeline;
 pub mod state;
+pub mod trigger;

@@ -159,6 +159,8 @@ pub struct StateMachine {
     last_switch: Option<f64>,
     last_pinch: Option<f64>,
     lost_since: Option<f64>,
+    /// A grasp trigger closed the gripper; the operator's first pinch until then is theirs.
+    absorb_until: Option<f64>,
 }
 
 impl StateMachine {
@@ -171,11 +173,36 @@ impl StateMachine {
             last_switch: None,
             last_pinch: None,
             lost_since: None,
+            absorb_until: None,
         }
     }
 
     pub fn mode(&self) -> Mode {
         self.mode
+    }
+
+    /// The arming rule of a grasp trigger on this pipeline: `ARM_TRACK` (the end effector
+    /// follows the palm).
+    pub fn armed(&self) -> bool {
+        self.mode == Mode::ArmTrack
+    }
+
+    pub fn gripper_closed(&self) -> bool {
+        self.gripper_closed
+    }
+
+    /// A grasp trigger from outside the gesture pipeline closes the gripper at `now` (the
+    /// caller sends `SET_GRIPPER_STATE` close). Refused (`false`) unless armed with the gripper
+    /// open. The operator's own pinch until `now + absorb_s` agrees with it (the operator saw
+    /// the same object and closed too): it is taken as theirs and leaves the gripper closed;
+    /// any pinch after that toggles as always, so the operator's release still wins.
+    pub fn close_from_trigger(&mut self, now: f64, absorb_s: f64) -> bool {
+        if !self.armed() || self.gripper_closed || !(absorb_s.is_finite() && absorb_s >= 0.0) {
+            return false;
+        }
+        self.gripper_closed = true;
+        self.absorb_until = Some(now + absorb_s);
+        true
     }
 
     fn outside_refractory(&self, last: Option<f64>, now: f64) -> bool {
@@ -213,8 +240,13 @@ impl StateMachine {
                 if !self.mode.is_dog() && self.outside_refractory(self.last_pinch, now) =>
             {
                 self.last_pinch = Some(now);
-                self.gripper_closed = !self.gripper_closed;
-                gripper_changed = true;
+                match self.absorb_until.take() {
+                    Some(until) if self.gripper_closed && now <= until => {}
+                    _ => {
+                        self.gripper_closed = !self.gripper_closed;
+                        gripper_changed = true;
+                    }
+                }
             }
             Some(Gesture::Switch | Gesture::Pinch | Gesture::Empty) | None => {}
         }

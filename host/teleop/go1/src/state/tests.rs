@@ -183,3 +183,37 @@ fn config_is_checked() {
         );
     }
 }
+
+#[test]
+fn armed_is_arm_track_and_a_trigger_close_is_refused_elsewhere() {
+    for mode in [Mode::DogStop, Mode::DogMove, Mode::ArmHold] {
+        let mut m = in_mode(mode);
+        assert!(!m.armed());
+        assert!(!m.close_from_trigger(10.0, 2.0), "{mode:?}");
+        assert!(!m.gripper_closed());
+    }
+    let mut m = in_mode(Mode::ArmTrack);
+    assert!(m.armed());
+    assert!(!m.close_from_trigger(10.0, f64::NAN));
+    assert!(m.close_from_trigger(10.0, 2.0));
+    assert!(m.gripper_closed());
+    // Already closed: nothing to do.
+    assert!(!m.close_from_trigger(10.5, 2.0));
+}
+
+#[test]
+fn the_operators_pinch_after_a_trigger_close_is_theirs_and_the_next_one_releases() {
+    let mut m = in_mode(Mode::ArmTrack);
+    assert!(m.close_from_trigger(10.0, 2.0));
+    // The operator pinches too, 1.5 s later: the gripper stays closed, no command.
+    let out = m.process(ev(Gesture::Pinch), 11.5);
+    assert!(out.gripper_closed && !out.gripper_changed, "{out:?}");
+    // Their next pinch opens it.
+    let out = m.process(ev(Gesture::Pinch), 13.0);
+    assert!(!out.gripper_closed && out.gripper_changed, "{out:?}");
+    // A pinch after the absorb window opens it at once.
+    let mut m = in_mode(Mode::ArmTrack);
+    assert!(m.close_from_trigger(10.0, 2.0));
+    let out = m.process(ev(Gesture::Pinch), 12.5);
+    assert!(!out.gripper_closed && out.gripper_changed, "{out:?}");
+}
