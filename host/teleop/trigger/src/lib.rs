@@ -17,4 +17,5 @@
 
 pub mod arbiter;
 pub mod compare;
+pub mod highspeed;
 pub mod mount;
