@@ -9,7 +9,8 @@
 //! - [`arbiter`]: the arbitration between the operator's command and the trigger (armed only,
 //!   release always wins, never on stale or flagged data, every decision logged with a reason);
 //! - [`compare`]: the trigger's and the operator's grasp times from the event that makes the
-//!   grasp possible, trial by trial, with medians and distributions.
+//!   grasp possible, trial by trial, with medians and distributions;
+//! - [`highspeed`]: the ruler catch on the teleoperated high-speed hand in one time loop.
 //!
 //! May depend on the in-hand crates (`inhand-system`, `inhand-grasp`, `inhand-scenario`,
 //! `inhand-render`), the teleoperation core and the pipeline crates; nothing depends on it but
