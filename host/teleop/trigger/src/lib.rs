@@ -10,6 +10,7 @@
 //!   release always wins, never on stale or flagged data, every decision logged with a reason);
 //! - [`compare`]: the trigger's and the operator's grasp times from the event that makes the
 //!   grasp possible, trial by trial, with medians and distributions;
+//! - [`highspeed`]: the ruler catch on the teleoperated high-speed hand in one time loop;
 //! - [`lwr`]: the LWR handover end to end, the arm-and-hand pipeline and the in-hand system in
 //!   one time loop.
 //!
@@ -19,5 +20,6 @@
 
 pub mod arbiter;
 pub mod compare;
+pub mod highspeed;
 pub mod lwr;
 pub mod mount;
