@@ -8,27 +8,31 @@
 //! and the depth error at that frame, and which true marker lies nearest the track (another
 //! marker's name there is an association swap).
 //!
-//! `cargo run --release -p inhand-teleop-lwr --example camera_runs -- [particles] [nn] [detail]
-//! [trace] [seeds=A-B] [clutter=N] [power|pinch|tripod]...`
+//! With `switches`, every identity switch is printed with its frame, the true marker, the
+//! tracks it was matched to before and after, and the states and image errors of both tracks.
+//!
+//! Several trackers run on the same rendered frames (the rendering is most of a run's time):
+//! the particle counts of the first argument and of `particles=A,B,..`, and with `nn` the
+//! nearest-neighbour baseline.
+//!
+//! `cargo run --release -p inhand-teleop-lwr --example camera_runs -- [particles]
+//! [particles=A,B,..] [nn] [detail] [trace] [switches] [seeds=A-B] [clutter=N]
+//! [power|pinch|tripod]...`
 
 use std::time::Instant;
 
 use inhand_teleop::operator::Profile;
 use inhand_teleop_lwr::camera::{CameraConfig, CameraSide, Intrinsics, MARKER_NAMES, MARKERS};
-use inhand_teleop_lwr::eval::{Scored, evaluate, mean_sd, quantile};
+use inhand_teleop_lwr::eval::{Evaluation, Scored, evaluate, mean_sd, quantile};
 use inhand_teleop_lwr::recording::Reference;
 use inhand_teleop_lwr::scene::{FPS, GT_HZ, Scenario, Scene, SceneConfig};
 use inhand_teleop_lwr::track::TrackerKind;
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let particles = args
-        .first()
-        .and_then(|a| a.parse().ok())
-        .unwrap_or(100usize);
-    let nn = args.iter().any(|a| a == "nn");
     let detail = args.iter().any(|a| a == "detail");
     let trace = args.iter().any(|a| a == "trace");
+    let switches = args.iter().any(|a| a == "switches");
     let value = |key: &str| {
         args.iter()
             .find_map(|a| a.strip_prefix(key).map(str::to_string))
@@ -42,24 +46,38 @@ fn main() {
     let clutter = value("clutter=")
         .and_then(|c| c.parse().ok())
         .unwrap_or(5u32);
-    let mut cfg = CameraConfig::default();
-    cfg.tracker.particles = particles;
-    if nn {
-        cfg.tracker.kind = TrackerKind::NearestNeighbour;
+    // The trackers to run on the same rendered frames: the particle counts (the first
+    // argument, or `particles=A,B,..`) and, with `nn`, the nearest-neighbour baseline.
+    let mut counts: Vec<usize> = value("particles=")
+        .map(|v| v.split(',').filter_map(|n| n.parse().ok()).collect())
+        .unwrap_or_default();
+    if let Some(n) = args.first().and_then(|a| a.parse().ok()) {
+        counts.insert(0, n);
     }
-    println!(
-        "{} particles={particles}",
-        if nn { "nearest_neighbour" } else { "rbmcda" }
-    );
-    let mut all_times = Vec::new();
+    let nn = args.iter().any(|a| a == "nn");
+    if counts.is_empty() && !nn {
+        counts.push(100);
+    }
+    let mut configs: Vec<(String, CameraConfig)> = counts
+        .iter()
+        .map(|&n| {
+            let mut cfg = CameraConfig::default();
+            cfg.tracker.particles = n;
+            (format!("rbmcda particles={n}"), cfg)
+        })
+        .collect();
+    if nn {
+        let mut cfg = CameraConfig::default();
+        cfg.tracker.kind = TrackerKind::NearestNeighbour;
+        configs.push(("nearest_neighbour".into(), cfg));
+    }
+    let mut all_times: Vec<Vec<f64>> = vec![Vec::new(); configs.len()];
     let only: Vec<Scenario> = args.iter().filter_map(|a| Scenario::parse(a)).collect();
     for scenario in Scenario::ALL {
         if !only.is_empty() && !only.contains(&scenario) {
             continue;
         }
-        let (mut under, mut sw, mut p99s, mut maxs, mut wmax) =
-            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        let (mut means, mut tipm, mut mcpm) = (Vec::new(), Vec::new(), Vec::new());
+        let mut rows: Vec<Summary> = vec![Summary::default(); configs.len()];
         for seed in seeds.clone() {
             let scene = Scene::new(SceneConfig {
                 scenario,
@@ -71,108 +89,172 @@ fn main() {
             let n = scene.frames();
             let samples = (f64::from(n) / FPS * GT_HZ).ceil() as u32 + 1;
             let reference = Reference::new((0..samples).map(|i| scene.reference(i)).collect());
-            let mut camera = CameraSide::new(cfg.clone(), *scene.intrinsics()).unwrap();
-            let mut scored = Vec::with_capacity(n as usize);
-            let mut times = Vec::with_capacity(n as usize);
+            let mut cameras: Vec<CameraSide> = configs
+                .iter()
+                .map(|(_, c)| CameraSide::new(c.clone(), *scene.intrinsics()).unwrap())
+                .collect();
+            let mut scored = vec![Vec::with_capacity(n as usize); configs.len()];
+            let mut times = vec![Vec::with_capacity(n as usize); configs.len()];
             for k in 0..n {
                 let (frame, visible) = scene.frame(k);
                 let truth_m = reference.at(frame.t_s).unwrap();
-                let t0 = Instant::now();
-                let out = camera.process(&frame).unwrap();
-                times.push(t0.elapsed().as_secs_f64() * 1e3);
-                scored.push(Scored {
-                    out,
-                    truth_m,
-                    visible,
-                });
-            }
-            let e = evaluate(&scored, scene.intrinsics());
-            let m = &e.markers;
-            let wrist_max = e.errors.iter().filter_map(|r| r[0]).fold(0.0f64, f64::max);
-            let flex_end = scored.last().and_then(|s| s.out.flex).map(|f| f.code());
-            let mut ts = times.clone();
-            ts.sort_by(f64::total_cmp);
-            println!(
-                "{:6} seed {seed}: under_5mm {:.4} mean {:.2} p99 {:.2} max {:.2} tip {:.2} mcp {:.2} wrist_max {:.2} missing {}/{} switches {} mislabelled {} | ms p50 {:.2} p99 {:.2} | flex at end {:?}",
-                scenario.name(),
-                m.under_5mm,
-                m.mean_mm,
-                m.p99_mm,
-                m.max_mm,
-                m.tip_mean_mm,
-                m.mcp_mean_mm,
-                wrist_max,
-                m.missing,
-                m.visible,
-                m.id_switches,
-                e.mot.mislabelled,
-                quantile(&ts, 0.5),
-                quantile(&ts, 0.99),
-                flex_end
-            );
-            if trace {
-                trace_run(&scored, &e.errors, scene.intrinsics());
-            }
-            if detail {
-                for j in 0..MARKERS {
-                    let errs: Vec<(usize, f64)> = e
-                        .errors
-                        .iter()
-                        .enumerate()
-                        .filter_map(|(k, r)| r[j].map(|x| (k, x)))
-                        .collect();
-                    let vis = scored.iter().filter(|s| s.visible[j]).count();
-                    let bad: Vec<usize> = errs.iter().filter(|x| x.1 >= 5.0).map(|x| x.0).collect();
-                    let miss: Vec<usize> = scored
-                        .iter()
-                        .enumerate()
-                        .filter(|(_, s)| s.visible[j] && s.out.markers[j].position_m.is_none())
-                        .map(|(k, _)| k)
-                        .collect();
-                    println!(
-                        "  {:11} visible {vis:4} bad {:4} missing {:4} first bad {:?} first missing {:?}",
-                        MARKER_NAMES[j],
-                        bad.len(),
-                        miss.len(),
-                        &bad[..bad.len().min(12)],
-                        &miss[..miss.len().min(12)]
-                    );
+                for (c, camera) in cameras.iter_mut().enumerate() {
+                    let t0 = Instant::now();
+                    let out = camera.process(&frame).unwrap();
+                    times[c].push(t0.elapsed().as_secs_f64() * 1e3);
+                    scored[c].push(Scored {
+                        out,
+                        truth_m,
+                        visible,
+                    });
                 }
             }
-            under.push(m.under_5mm * 100.0);
-            sw.push(m.id_switches as f64);
-            p99s.push(m.p99_mm);
-            maxs.push(m.max_mm);
-            wmax.push(wrist_max);
-            means.push(m.mean_mm);
-            tipm.push(m.tip_mean_mm);
-            mcpm.push(m.mcp_mean_mm);
-            all_times.extend(times);
+            for (c, (name, _)) in configs.iter().enumerate() {
+                let scored = &scored[c];
+                let e = evaluate(scored, scene.intrinsics());
+                let m = &e.markers;
+                let wrist_max = e.errors.iter().filter_map(|r| r[0]).fold(0.0f64, f64::max);
+                let flex_end = scored.last().and_then(|s| s.out.flex).map(|f| f.code());
+                let mut ts = times[c].clone();
+                ts.sort_by(f64::total_cmp);
+                println!(
+                    "{name} {:6} seed {seed}: under_5mm {:.4} mean {:.2} p99 {:.2} max {:.2} tip {:.2} mcp {:.2} wrist_max {:.2} missing {}/{} switches {} mislabelled {} | ms p50 {:.2} p99 {:.2} | flex at end {:?}",
+                    scenario.name(),
+                    m.under_5mm,
+                    m.mean_mm,
+                    m.p99_mm,
+                    m.max_mm,
+                    m.tip_mean_mm,
+                    m.mcp_mean_mm,
+                    wrist_max,
+                    m.missing,
+                    m.visible,
+                    m.id_switches,
+                    e.mot.mislabelled,
+                    quantile(&ts, 0.5),
+                    quantile(&ts, 0.99),
+                    flex_end
+                );
+                if switches {
+                    print_switches(scored, &e, scene.intrinsics());
+                }
+                if trace {
+                    trace_run(scored, &e.errors, scene.intrinsics());
+                }
+                if detail {
+                    print_detail(scored, &e);
+                }
+                let r = &mut rows[c];
+                r.under.push(m.under_5mm * 100.0);
+                r.sw.push(m.id_switches as f64);
+                r.p99s.push(m.p99_mm);
+                r.maxs.push(m.max_mm);
+                r.wmax.push(wrist_max);
+                r.means.push(m.mean_mm);
+                r.tipm.push(m.tip_mean_mm);
+                r.mcpm.push(m.mcp_mean_mm);
+                all_times[c].extend(ts);
+            }
         }
         let f = |v: &[f64]| {
             let (m, s) = mean_sd(v);
             format!("{m:.2} +- {s:.2}")
         };
+        for ((name, _), r) in configs.iter().zip(&rows) {
+            println!(
+                "{name} {:6} mean+-SD: under_5mm % {} | mean {} | p99 {} | max {} | tip {} | mcp {} | wrist max {} | switches {}",
+                scenario.name(),
+                f(&r.under),
+                f(&r.means),
+                f(&r.p99s),
+                f(&r.maxs),
+                f(&r.tipm),
+                f(&r.mcpm),
+                f(&r.wmax),
+                f(&r.sw)
+            );
+        }
+    }
+    for ((name, _), times) in configs.iter().zip(&mut all_times) {
+        times.sort_by(f64::total_cmp);
         println!(
-            "{:6} mean+-SD: under_5mm % {} | mean {} | p99 {} | max {} | tip {} | mcp {} | wrist max {} | switches {}",
-            scenario.name(),
-            f(&under),
-            f(&means),
-            f(&p99s),
-            f(&maxs),
-            f(&tipm),
-            f(&mcpm),
-            f(&wmax),
-            f(&sw)
+            "{name} process() per frame over all runs: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms",
+            quantile(times, 0.5),
+            quantile(times, 0.99),
+            times.last().copied().unwrap_or(0.0)
         );
     }
-    all_times.sort_by(f64::total_cmp);
-    println!(
-        "process() per frame over all runs: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms",
-        quantile(&all_times, 0.5),
-        quantile(&all_times, 0.99),
-        all_times.last().copied().unwrap_or(0.0)
-    );
+}
+
+/// One tracker's figures over the seeds of a scenario.
+#[derive(Clone, Default)]
+struct Summary {
+    under: Vec<f64>,
+    sw: Vec<f64>,
+    p99s: Vec<f64>,
+    maxs: Vec<f64>,
+    wmax: Vec<f64>,
+    means: Vec<f64>,
+    tipm: Vec<f64>,
+    mcpm: Vec<f64>,
+}
+
+/// Per marker: the visible frames, the bad and missing ones and where they start.
+fn print_detail(scored: &[Scored], e: &Evaluation) {
+    for j in 0..MARKERS {
+        let errs: Vec<(usize, f64)> = e
+            .errors
+            .iter()
+            .enumerate()
+            .filter_map(|(k, r)| r[j].map(|x| (k, x)))
+            .collect();
+        let vis = scored.iter().filter(|s| s.visible[j]).count();
+        let bad: Vec<usize> = errs.iter().filter(|x| x.1 >= 5.0).map(|x| x.0).collect();
+        let miss: Vec<usize> = scored
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.visible[j] && s.out.markers[j].position_m.is_none())
+            .map(|(k, _)| k)
+            .collect();
+        println!(
+            "  {:11} visible {vis:4} bad {:4} missing {:4} first bad {:?} first missing {:?}",
+            MARKER_NAMES[j],
+            bad.len(),
+            miss.len(),
+            &bad[..bad.len().min(12)],
+            &miss[..miss.len().min(12)]
+        );
+    }
+}
+
+/// Every identity switch with both tracks' states and image errors.
+fn print_switches(scored: &[Scored], e: &Evaluation, intr: &Intrinsics) {
+    for s in &e.switches {
+        let f = &scored[s.frame];
+        let truth_px = intr.project(f.truth_m[s.truth]);
+        let describe = |h: usize| {
+            let m = &f.out.markers[h];
+            let own = intr.project(f.truth_m[h]);
+            format!(
+                "{} {:?} at {:.1} px from {} ({:.1} px from its own, visible {})",
+                MARKER_NAMES[h],
+                m.state,
+                (m.pixel[0] - truth_px[0]).hypot(m.pixel[1] - truth_px[1]),
+                MARKER_NAMES[s.truth],
+                (m.pixel[0] - own[0]).hypot(m.pixel[1] - own[1]),
+                f.visible[h]
+            )
+        };
+        println!(
+            "    switch frame {}: {} from track {} to track {}; now {}; before {}",
+            s.frame,
+            MARKER_NAMES[s.truth],
+            MARKER_NAMES[s.from],
+            MARKER_NAMES[s.to],
+            describe(s.to),
+            describe(s.from)
+        );
+    }
 }
 
 /// Every stretch of bad frames per marker, with its worst frame taken apart.

@@ -136,6 +136,19 @@ pub struct Evaluation {
     /// Per frame and marker: the 3-D error (mm) of a visible marker with an estimate.
     #[serde(skip)]
     pub errors: Vec<[Option<f64>; MARKERS]>,
+    /// Every identity switch: where it happened and between which tracks.
+    #[serde(skip)]
+    pub switches: Vec<IdSwitch>,
+}
+
+/// One identity switch: in frame `frame` (the index into the scored frames) the true marker
+/// `truth` was matched to track `to` after track `from`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct IdSwitch {
+    pub frame: usize,
+    pub truth: usize,
+    pub from: usize,
+    pub to: usize,
 }
 
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -179,7 +192,8 @@ pub fn evaluate(frames: &[Scored], intr: &Intrinsics) -> Evaluation {
     let mut mot = MotStats::default();
     let mut motp = Vec::new();
     let mut matched: [Option<usize>; MARKERS] = [None; MARKERS];
-    for f in frames {
+    let mut switches = Vec::new();
+    for (k, f) in frames.iter().enumerate() {
         let mut row = [None; MARKERS];
         for m in 0..MARKERS {
             if !f.visible[m] {
@@ -239,8 +253,14 @@ pub fn evaluate(frames: &[Scored], intr: &Intrinsics) -> Evaluation {
             if now[g].is_none() && !used[h] {
                 now[g] = Some(h);
                 used[h] = true;
-                if matched[g].is_some_and(|old| old != h) {
+                if let Some(old) = matched[g].filter(|&old| old != h) {
                     mot.id_switches += 1;
+                    switches.push(IdSwitch {
+                        frame: k,
+                        truth: g,
+                        from: old,
+                        to: h,
+                    });
                 }
             }
         }
@@ -293,6 +313,7 @@ pub fn evaluate(frames: &[Scored], intr: &Intrinsics) -> Evaluation {
         },
         mot,
         errors,
+        switches,
     }
 }
 
@@ -358,6 +379,13 @@ mod tests {
         ];
         let e = evaluate(&frames, &Intrinsics::xtion());
         assert_eq!(e.mot.id_switches, 2);
+        let at = |truth, from, to| IdSwitch {
+            frame: 1,
+            truth,
+            from,
+            to,
+        };
+        assert_eq!(e.switches, vec![at(3, 3, 4), at(4, 4, 3)]);
         assert_eq!(e.mot.mislabelled, 4);
         let mut missing = scored([0.0; MARKERS], false);
         missing.out.markers[2].position_m = None;

@@ -25,6 +25,36 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde::Serialize;
 use thiserror::Error;
 
+/// How the arm's redundancy (its seventh degree of freedom) is resolved.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Redundancy {
+    /// The third joint held at zero (the paper's geometric solution).
+    #[default]
+    Q3Zero,
+    /// The elbow turned by this arm angle (rad) about the shoulder-wrist axis from the q3 = 0
+    /// solution's plane ([`LwrIk::solve_arm_angle`]).
+    ArmAngle(f64),
+}
+
+impl Redundancy {
+    /// A finite arm angle within [-pi, pi], or q3 = 0; otherwise the value is refused by name.
+    pub fn validate(self) -> Result<Redundancy, IkError> {
+        match self {
+            Redundancy::ArmAngle(psi)
+                if !(psi.is_finite() && psi.abs() <= std::f64::consts::PI) =>
+            {
+                Err(IkError::BadSetting {
+                    field: "arm_angle",
+                    value: psi,
+                    reason: "must be finite and within [-pi, pi] rad",
+                })
+            }
+            r => Ok(r),
+        }
+    }
+}
+
 /// Why a robot is not an LWR, a setting is refused or a pose has no solution.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum IkError {
@@ -418,7 +448,38 @@ impl LwrIk {
         rotation: &Matrix3<f64>,
         reference: &[f64; 7],
     ) -> Result<LwrSolution, IkError> {
+        self.solve_projected_with(position, rotation, Redundancy::Q3Zero, reference)
+    }
+
+    /// [`LwrIk::solve_projected`] with the redundancy resolved by `redundancy`: q3 = 0 (the
+    /// same answer), or the arm angle (the projected wrist centre through
+    /// [`LwrIk::candidates_arm_angle`], the inside-limits candidate nearest to `reference`).
+    pub fn solve_projected_with(
+        &self,
+        position: &Vector3<f64>,
+        rotation: &Matrix3<f64>,
+        redundancy: Redundancy,
+        reference: &[f64; 7],
+    ) -> Result<LwrSolution, IkError> {
         Self::check_target(position, rotation)?;
+        let (w, saturated) = self.projected_wrist(position, rotation, reference);
+        match redundancy {
+            Redundancy::Q3Zero => self.solve_wrist(&w, rotation, reference, saturated),
+            Redundancy::ArmAngle(psi) => {
+                let candidates = self.candidates_arm_angle(&w, rotation, psi, reference)?;
+                self.pick(&w, candidates, reference, saturated)
+            }
+        }
+    }
+
+    /// The wrist centre of the flange pose, moved along the line from the shoulder just
+    /// inside the reachable shell when it lies outside (flagged).
+    fn projected_wrist(
+        &self,
+        position: &Vector3<f64>,
+        rotation: &Matrix3<f64>,
+        reference: &[f64; 7],
+    ) -> (Vector3<f64>, bool) {
         let g = &self.geometry;
         let s = Vector3::new(0.0, 0.0, g.d_bs);
         let mut w = position - rotation.column(2) * g.d_wf;
@@ -444,7 +505,7 @@ impl LwrIk {
             };
             w = s + dir * n.clamp(lo, hi);
         }
-        self.solve_wrist(&w, rotation, reference, saturated)
+        (w, saturated)
     }
 
     /// Every candidate for the wrist centre `w`, inside the limits or not.

@@ -10,6 +10,13 @@
 //! reading out of range), a per-marker 1-D Kalman filter on `Z` gives its prediction for up to
 //! [`LifterConfig::max_coast_frames`] frames; after that the marker has no 3-D point (its 2-D
 //! track continues). No NaN leaves this module: every output is finite or absent.
+//!
+//! The same filter gates the readings: a window median further from the filter's prediction
+//! than [`LifterConfig::gate_sigma`] standard deviations of the innovation (the random walk's
+//! and the sensor's noise) is another surface under the centre pixel (in a fist a finger lies
+//! in front of the thumb's nail and covers its blob's centroid). The window is then read again
+//! around the prediction (the readings within half of `foreground_m` of it, at least
+//! [`MIN_SURFACE_PIXELS`]); without such a surface the prediction stands in, as for a hole.
 
 use serde::{Deserialize, Serialize};
 
@@ -29,6 +36,9 @@ pub struct LifterConfig {
     pub z_q_m2: f64,
     /// Frames the Z filter may stand in for a missing reading.
     pub max_coast_frames: u32,
+    /// A reading further from the Z filter's prediction than this many standard deviations of
+    /// the innovation is not the marker's surface.
+    pub gate_sigma: f64,
 }
 
 impl Default for LifterConfig {
@@ -39,6 +49,7 @@ impl Default for LifterConfig {
             max_from_wrist_m: 0.15,
             z_q_m2: 0.01 * 0.01,
             max_coast_frames: 15,
+            gate_sigma: 3.0,
         }
     }
 }
@@ -69,6 +80,38 @@ pub struct Lifted {
 /// tip covered a few pixels of its window, and the nearest-reading rule took that finger's
 /// depth, 47-70 mm in front of the marker, for four frames (the largest errors of the runs).
 pub fn window_depth(frame: &Frame, u: f64, v: f64, window: u32, foreground_m: f64) -> Option<f64> {
+    let vals = window_readings(frame, u, v, window);
+    let centre = frame.depth_at(u.round() as i64, v.round() as i64);
+    let (lo, hi) = if centre > 0 {
+        let half = foreground_m * 500.0;
+        (f64::from(centre) - half, f64::from(centre) + half)
+    } else {
+        let near = f64::from(*vals.iter().min()?);
+        (near, near + foreground_m * 1000.0)
+    };
+    band_median(vals, lo, hi, 1)
+}
+
+/// The fewest readings of the window that make a surface around a predicted depth.
+pub const MIN_SURFACE_PIXELS: usize = 3;
+
+/// The median of the window's valid readings within half of `foreground_m` of `anchor_m` (the
+/// marker's predicted depth), metres; `None` with fewer than [`MIN_SURFACE_PIXELS`] of them.
+pub fn window_depth_near(
+    frame: &Frame,
+    u: f64,
+    v: f64,
+    window: u32,
+    foreground_m: f64,
+    anchor_m: f64,
+) -> Option<f64> {
+    let vals = window_readings(frame, u, v, window);
+    let (c, half) = (anchor_m * 1000.0, foreground_m * 500.0);
+    band_median(vals, c - half, c + half, MIN_SURFACE_PIXELS)
+}
+
+/// The valid depth readings (mm) of the `window` x `window` square at `(u, v)`.
+fn window_readings(frame: &Frame, u: f64, v: f64, window: u32) -> Vec<u16> {
     let (cu, cv) = (u.round() as i64, v.round() as i64);
     let r = i64::from(window / 2);
     let mut vals: Vec<u16> = Vec::with_capacity((window * window) as usize);
@@ -80,23 +123,29 @@ pub fn window_depth(frame: &Frame, u: f64, v: f64, window: u32, foreground_m: f6
             }
         }
     }
-    let centre = frame.depth_at(cu, cv);
-    let (lo, hi) = if centre > 0 {
-        let half = foreground_m * 500.0;
-        (f64::from(centre) - half, f64::from(centre) + half)
-    } else {
-        let near = f64::from(*vals.iter().min()?);
-        (near, near + foreground_m * 1000.0)
-    };
+    vals
+}
+
+/// The median (metres) of the readings (mm) in `[lo, hi]` mm, if at least `min` of them.
+fn band_median(mut vals: Vec<u16>, lo: f64, hi: f64, min: usize) -> Option<f64> {
     vals.retain(|&d| (lo..=hi).contains(&f64::from(d)));
     vals.sort_unstable();
     let n = vals.len();
+    if n < min.max(1) {
+        return None;
+    }
     let mid = if n % 2 == 1 {
         f64::from(vals[n / 2])
     } else {
         (f64::from(vals[n / 2 - 1]) + f64::from(vals[n / 2])) / 2.0
     };
     Some(mid / 1000.0)
+}
+
+/// The depth sensor's noise variance at `z` (the quadratic model of `docs/teleop/lwr.md`
+/// section 2), m^2.
+fn sensor_var(z: f64) -> f64 {
+    (1.6e-3 * z * z).powi(2)
 }
 
 /// A 1-D random-walk Kalman filter on one marker's depth.
@@ -156,11 +205,27 @@ impl Lifter {
                 continue;
             }
             let [u, v] = t.pixel;
+            let near_wrist =
+                |z: &f64| reference.is_none_or(|w| (z - w).abs() <= self.cfg.max_from_wrist_m);
             let reading = window_depth(frame, u, v, self.cfg.window, self.cfg.foreground_m)
-                .filter(|z| reference.is_none_or(|w| (z - w).abs() <= self.cfg.max_from_wrist_m));
+                .filter(near_wrist);
+            // Against the filter's prediction while it is fresh: a reading beyond the gate is
+            // another surface; the window is read again around the prediction.
+            let fresh = f.since.is_some_and(|s| s <= self.cfg.max_coast_frames);
+            let in_gate = |z: f64| {
+                let sd = (f.var + sensor_var(f.z)).sqrt();
+                (z - f.z).abs() <= self.cfg.gate_sigma * sd
+            };
+            let reading = match reading {
+                Some(z) if fresh && !in_gate(z) => {
+                    window_depth_near(frame, u, v, self.cfg.window, self.cfg.foreground_m, f.z)
+                        .filter(|&z| in_gate(z) && near_wrist(&z))
+                }
+                r => r,
+            };
             let z = match reading {
                 Some(z) => {
-                    let r = (1.6e-3 * z * z).powi(2);
+                    let r = sensor_var(z);
                     if f.since.is_some() {
                         let k = f.var / (f.var + r);
                         f.z += k * (z - f.z);
@@ -294,5 +359,40 @@ mod tests {
         // A coasting marker has no 3-D point.
         tracks[5].state = MarkerState::Coasting;
         assert!(lifter.lift(&good, &tracks)[5].is_none());
+    }
+
+    /// A nearer surface over the centre of the window (a finger lying in front of the thumb's
+    /// nail in a fist): the centre's surface is 60 mm in front of the marker's filtered depth,
+    /// beyond the gate, so the window is read around the prediction; with no reading there the
+    /// prediction stands in. A real move of the marker within its noise is followed.
+    #[test]
+    fn a_nearer_surface_over_the_centre_is_refused_against_the_filtered_depth() {
+        let mut lifter = Lifter::new(LifterConfig::default(), intr());
+        let tracks = [tracked(30.0, 20.0); MARKERS];
+        for _ in 0..5 {
+            lifter.lift(&flat(900), &tracks);
+        }
+        // The finger covers the centre and 15 of the 25 pixels; the marker's 10 remain.
+        let mut f = flat(900);
+        for dv in -2i64..=2 {
+            for du in -2i64..=0 {
+                f.depth_mm[((20 + dv) * 64 + 30 + du) as usize] = 840;
+            }
+        }
+        assert_eq!(window_depth(&f, 30.0, 20.0, 5, 0.04), Some(0.84));
+        let out = lifter.lift(&f, &tracks);
+        let l = out[3].expect("lifted");
+        assert_eq!(l.source, DepthSource::Window);
+        assert!((l.position_m[2] - 0.9).abs() < 1e-9, "{:?}", l.position_m);
+        // The whole window on the finger: the filter's depth, not the finger's.
+        let out = lifter.lift(&flat(840), &tracks);
+        let l = out[3].expect("bridged");
+        assert_eq!(l.source, DepthSource::Filter);
+        assert!((l.position_m[2] - 0.9).abs() < 1e-9);
+        // A move of 8 mm in a frame is the marker's own.
+        let out = lifter.lift(&flat(908), &tracks);
+        let l = out[3].expect("lifted");
+        assert_eq!(l.source, DepthSource::Window);
+        assert!((l.position_m[2] - 0.908).abs() < 1e-9);
     }
 }

@@ -26,7 +26,7 @@ use crate::code::{CameraCommand, FlexBits, GraspType, Phase, Quadrant};
 use crate::command::{CommandConfig, CommandError, CommandLogic};
 use crate::fri::{self, FriConfig, FriError, FriLink, FriRobot, FriSim, FriState};
 use crate::hand::{GraspDb, HAND_JOINTS, Hand, HandError, HandState};
-use crate::ik::{IkError, JointLimits, LwrIk};
+use crate::ik::{IkError, JointLimits, LwrIk, Redundancy};
 use crate::mapping::{
     InterpolatorConfig, JointInterpolator, Mapping, MappingConfig, MappingError, reach_orientation,
 };
@@ -78,6 +78,8 @@ pub struct RobotPcConfig {
     pub home: [f64; 7],
     /// How far the end effector backs off along its approach axis on release (m).
     pub retreat_m: f64,
+    /// How the IK resolves the arm's redundancy: q3 = 0 (default) or an arm angle.
+    pub redundancy: Redundancy,
     /// Wall time a loopback datagram is waited for.
     pub wall_wait: Duration,
 }
@@ -94,6 +96,7 @@ impl Default for RobotPcConfig {
             fri_faults: FaultSpec::default(),
             home: [-2.356, 0.574, 0.0, -1.756, 0.0, 0.812, 0.0],
             retreat_m: 0.1,
+            redundancy: Redundancy::Q3Zero,
             wall_wait: Duration::from_millis(200),
         }
     }
@@ -146,6 +149,7 @@ pub struct RobotPc {
     /// A command sent last cycle and on its way to the robot.
     in_flight: usize,
     retreat_m: f64,
+    redundancy: Redundancy,
     wall: Duration,
     phase: Option<Phase>,
     stats: RobotPcStats,
@@ -174,6 +178,7 @@ impl RobotPc {
                 reason: "must be in [0, 0.3] m",
             });
         }
+        let redundancy = config.redundancy.validate()?;
         let ip = config.interpolator.validate()?;
         let fri_settings = config.fri.validate()?;
         let remote_rx = fri::bind(any)?;
@@ -211,6 +216,7 @@ impl RobotPc {
             object: false,
             in_flight: 0,
             retreat_m: config.retreat_m,
+            redundancy,
             wall: config.wall_wait,
             phase: None,
             stats: RobotPcStats::default(),
@@ -285,7 +291,7 @@ impl RobotPc {
         }
         self.target = Some(p);
         self.stats.targets += 1;
-        match self.ik.solve_projected(&p, &rotation, self.interp.target()) {
+        match self.ik.solve_projected_with(&p, &rotation, self.redundancy, self.interp.target()) {
             Ok(s) => {
                 self.stats.saturated += u64::from(s.saturated);
                 self.stats.singular += u64::from(s.singular.any());
@@ -724,5 +730,54 @@ mod tests {
         // After the silence the arm moves again.
         let last = joints_at.last().unwrap().1;
         assert!(last.iter().zip(still[0]).any(|(a, b)| (a - b).abs() > 1e-3));
+    }
+
+    /// The arm angle instead of q3 = 0: the same scripted reach holds its targets within 5 mm
+    /// after the lag, the grasp closes, the elbow sits at the asked angle (q3 away from zero)
+    /// and the soft limits are never left; a bad angle is refused by name.
+    #[test]
+    fn the_arm_angle_redundancy_holds_the_targets_with_the_elbow_turned() {
+        let ik = LwrIk::for_robot(&inhand_teleop::kin::Robot::by_name("kuka-lwr4").unwrap())
+            .unwrap();
+        // The home configuration (q3 = 0, the shoulder turned back) has its elbow at an arm
+        // angle of pi; the elbow is turned 0.4 rad from there, the way that keeps q1 inside
+        // its soft limit (the other way, -pi + 0.4, turns q1 past -160 deg near home).
+        let home = ik.arm_angle(&RobotPcConfig::default().home).unwrap();
+        assert!(home.abs() > 3.1, "home arm angle {home}");
+        let psi = std::f64::consts::PI - 0.4;
+        let config = RobotPcConfig {
+            redundancy: Redundancy::ArmAngle(psi),
+            ..RobotPcConfig::default()
+        };
+        let run = run_scripted(GraspType::Power, config, plain, |s| s.stats().sent).unwrap();
+        assert_eq!(run.grasp, Some(GraspType::Power));
+        let t = run.tracking.unwrap();
+        assert!(t.rms_m <= 0.005 && t.lag_s <= 0.1, "{t:?}");
+        assert_eq!(run.stats.refused, 0, "{:?}", run.stats);
+        assert_eq!(run.fri.velocity_faults, 0);
+        let soft = JointLimits::lwr_soft();
+        assert!(run.outputs.iter().all(|o| soft.contains(&o.joints)));
+        // Once settled in the reach, the measured configuration has the asked arm angle.
+        let settled = run
+            .outputs
+            .iter()
+            .rfind(|o| o.phase == Some(Phase::Reach))
+            .unwrap();
+        assert!(settled.joints[2].abs() > 0.1, "{:?}", settled.joints);
+        let a = ik.arm_angle(&settled.joints).unwrap();
+        assert!((a - psi).abs() < 0.02, "arm angle {a} for {psi}");
+        for bad in [f64::NAN, 4.0] {
+            let config = RobotPcConfig {
+                redundancy: Redundancy::ArmAngle(bad),
+                ..RobotPcConfig::default()
+            };
+            assert!(matches!(
+                RobotPc::new(config, Time::ZERO),
+                Err(RobotPcError::Ik(IkError::BadSetting {
+                    field: "arm_angle",
+                    ..
+                }))
+            ));
+        }
     }
 }

@@ -11,8 +11,10 @@ use anyhow::{Context, Result};
 use inhand_plot::series::{Panel, Series, TimeSeries};
 use inhand_teleop::operator::Profile;
 use inhand_teleop_lwr::camera::{MARKER_NAMES, MARKERS};
+use inhand_teleop_lwr::ik::Redundancy;
 use inhand_teleop_lwr::pipeline::{MarkerSource, Pipeline, PipelineConfig, RunReport};
 use inhand_teleop_lwr::scene::{Scenario, SceneConfig};
+use inhand_teleop_lwr::track::TrackerKind;
 use serde_json::json;
 
 use crate::commands::print_json;
@@ -31,6 +33,16 @@ pub struct Args {
     /// Particles of the Rao-Blackwellized filter.
     #[arg(long, default_value_t = 100)]
     particles: usize,
+    /// Run the nearest-neighbour baseline instead of the particle filter.
+    #[arg(long, value_parser = ["nn"])]
+    baseline: Option<String>,
+    /// How the robot PC's IK resolves the arm's redundancy: q3 = 0 (the paper's) or the arm
+    /// angle of `--arm-angle`.
+    #[arg(long, default_value = "q3-zero", value_parser = ["q3-zero", "arm-angle"])]
+    redundancy: String,
+    /// The arm angle (rad, within [-pi, pi]) with `--redundancy arm-angle`.
+    #[arg(long, value_name = "PSI", allow_hyphen_values = true)]
+    arm_angle: Option<f64>,
     /// Only the first N frames of the task.
     #[arg(long)]
     frames: Option<u32>,
@@ -71,6 +83,15 @@ pub fn run(a: Args) -> Result<()> {
         profile: Profile::builtin("adult_m")?,
     });
     c.camera.tracker.particles = a.particles;
+    if a.baseline.is_some() {
+        c.camera.tracker.kind = TrackerKind::NearestNeighbour;
+    }
+    c.robot.redundancy = match (a.redundancy.as_str(), a.arm_angle) {
+        ("arm-angle", Some(psi)) => Redundancy::ArmAngle(psi),
+        ("arm-angle", None) => anyhow::bail!("--redundancy arm-angle needs --arm-angle PSI"),
+        (_, Some(_)) => anyhow::bail!("--arm-angle needs --redundancy arm-angle"),
+        _ => Redundancy::Q3Zero,
+    };
     c.frames = a.frames;
     c.markers = if a.truth_code {
         MarkerSource::TrueCode
@@ -82,6 +103,7 @@ pub fn run(a: Args) -> Result<()> {
     c.faults.t2 = super::t2_faults(a.seed, a.faults);
     let mut sinks = a.rec.open(a.pcap.pcap.as_deref())?;
     let mut tap = sinks.tap();
+    let c_redundancy = c.robot.redundancy;
     let r = Pipeline::new(c)?.run_with(&mut |t, d| tap.write(t, d))?;
     tap.done()?;
     if let Some(rec) = sinks.mcap.as_mut() {
@@ -125,6 +147,8 @@ pub fn run(a: Args) -> Result<()> {
             "seed": a.seed,
             "clutter": a.clutter,
             "particles": a.particles,
+            "tracker": if a.baseline.is_some() { "nearest_neighbour" } else { "rbmcda" },
+            "redundancy": c_redundancy,
             "frames": r.frames,
             "calibrated_at": r.calibrated_at,
             "refused_calibrations": r.refused_calibrations,
