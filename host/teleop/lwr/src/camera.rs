@@ -220,8 +220,8 @@ impl CameraSide {
         self.features.calibration()
     }
 
-    /// The blobs at hand depth, lifted, for the labelling.
-    fn label(&self, frame: &Frame, blobs: &[Blob]) -> Option<[[f64; 2]; MARKERS]> {
+    /// The blobs at hand depth, lifted, for the labelling: each marker's pixel and 3-D point.
+    fn label(&self, frame: &Frame, blobs: &[Blob]) -> Option<[([f64; 2], [f64; 3]); MARKERS]> {
         let cfg = &self.lifter_cfg;
         let near: Vec<(&Blob, [f64; 3])> = blobs
             .iter()
@@ -234,7 +234,7 @@ impl CameraSide {
             .collect();
         let points: Vec<[f64; 3]> = near.iter().map(|n| n.1).collect();
         let ids = label_open_hand(&points).ok()?;
-        Some(ids.map(|i| [near[i].0.u, near[i].0.v]))
+        Some(ids.map(|i| ([near[i].0.u, near[i].0.v], near[i].1)))
     }
 
     /// One frame in, the markers and flexion bits out.
@@ -257,13 +257,18 @@ impl CameraSide {
         let blobs = self.detector.detect_in(frame, window)?;
         let mut lost_now = false;
         if !self.tracker.is_initialised()
-            && let Some(pixels) = self.label(frame, &blobs)
+            && let Some(labelled) = self.label(frame, &blobs)
         {
-            self.tracker.initialise(pixels);
+            self.tracker.initialise(labelled.map(|l| l.0));
+            self.tracker
+                .set_reach_from_3d(&labelled.map(|l| l.1), self.intr.fx);
             self.lifter.reset();
         }
         let tracks = self.tracker.step(&blobs);
-        let lifted = self.lifter.lift(frame, &tracks);
+        let detector = &self.detector;
+        let lifted = self.lifter.lift(frame, &tracks, |u, v| {
+            detector.is_marker_colour(frame, u, v)
+        });
         let points = lifted.map(|l| l.map(|l| l.position_m));
         let mut refused = None;
         if self.tracker.is_initialised() {
@@ -453,6 +458,49 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The first `frames` frames of a seeded scenario through the camera side, scored.
+    fn scored_run(scenario: Scenario, seed: u64, frames: u32) -> crate::eval::Evaluation {
+        let s = Scene::new(SceneConfig {
+            scenario,
+            clutter: 5,
+            seed,
+            profile: inhand_teleop::operator::Profile::builtin("adult_m").unwrap(),
+        })
+        .unwrap();
+        let scored = crate::eval::run_scene(&s, &CameraConfig::default(), frames).unwrap();
+        crate::eval::evaluate(&scored, s.intrinsics())
+    }
+
+    /// The frames of power seed 1 that switched identities or spiked (`docs/teleop/lwr.md`
+    /// section 8.1, *Traced*): in the grasp (frames 461-471) the little and ring nails reached
+    /// past the image reach and were taken one finger over (4 identity switches), and at
+    /// frames 476-479 the thumb nail's window lay on the finger in front (68-73 mm). Now: no
+    /// identity switch and no 3-D error of 10 mm or more through frame 600 (the release's
+    /// frames 610-617 still hand the little's nail to the ring for four frames).
+    #[test]
+    fn power_seed_1_keeps_every_identity_through_the_grasp_without_a_depth_spike() {
+        let e = scored_run(Scenario::Power, 1, 601);
+        assert!(e.switches.is_empty(), "{:?}", e.switches);
+        let worst = e
+            .errors
+            .iter()
+            .enumerate()
+            .flat_map(|(k, r)| {
+                r.iter()
+                    .enumerate()
+                    .filter_map(move |(m, x)| x.map(|x| (x, k, m)))
+            })
+            .max_by(|a, b| a.0.total_cmp(&b.0))
+            .unwrap();
+        assert!(
+            worst.0 < 10.0,
+            "{} mm at frame {} ({})",
+            worst.0,
+            worst.1,
+            MARKER_NAMES[worst.2]
+        );
     }
 
     #[test]

@@ -331,6 +331,18 @@ impl Detector {
         self.model = model;
     }
 
+    /// Whether pixel `(u, v)` of `frame` is marker-coloured (false outside the image).
+    pub fn is_marker_colour(&self, frame: &Frame, u: i64, v: i64) -> bool {
+        if u < 0 || v < 0 || u >= i64::from(frame.width) || v >= i64::from(frame.height) {
+            return false;
+        }
+        let i = (v as usize * frame.width as usize + u as usize) * 3;
+        frame
+            .rgb
+            .get(i..i + 3)
+            .is_some_and(|p| self.model.probability([p[0], p[1], p[2]]) >= self.config.threshold)
+    }
+
     /// The marker mask (255 = marker-coloured).
     pub fn mask(&self, frame: &Frame) -> Result<GrayImage, DetectError> {
         self.mask_in(frame, Roi::full(frame))

@@ -3,20 +3,15 @@
 //! `P = Z K^-1 [u v 1]^T`; `docs/teleop/lwr.md` section 5.1).
 //!
 //! `Z` is the median of the valid depth pixels in a 5x5 window at the marker, keeping only the
-//! marker's own surface (within 2 cm of the centre pixel's reading; without one, within 4 cm
-//! of the window's nearest), so that a window straddling the hand's edge mixes in neither the
-//! wall nor a finger in front, and refusing a median more than 0.15 m from the
-//! wrist's depth (a background outlier). When the window has no valid reading (a hole, a
+//! marker's own surface: the readings at the marker-coloured pixels of the window (the paper
+//! disc itself; within 2 cm of their median), and with fewer than [`MIN_MARKER_PIXELS`] of
+//! them the readings within 2 cm of the centre pixel's (without one, within 4 cm of the
+//! window's nearest), so that a window straddling the hand's edge mixes in neither the wall
+//! nor a finger in front, and refusing a median more than 0.15 m from the wrist's depth (a
+//! background outlier). When the window has no valid reading (a hole, a
 //! reading out of range), a per-marker 1-D Kalman filter on `Z` gives its prediction for up to
 //! [`LifterConfig::max_coast_frames`] frames; after that the marker has no 3-D point (its 2-D
 //! track continues). No NaN leaves this module: every output is finite or absent.
-//!
-//! The same filter gates the readings: a window median further from the filter's prediction
-//! than [`LifterConfig::gate_sigma`] standard deviations of the innovation (the random walk's
-//! and the sensor's noise) is another surface under the centre pixel (in a fist a finger lies
-//! in front of the thumb's nail and covers its blob's centroid). The window is then read again
-//! around the prediction (the readings within half of `foreground_m` of it, at least
-//! [`MIN_SURFACE_PIXELS`]); without such a surface the prediction stands in, as for a hole.
 
 use serde::{Deserialize, Serialize};
 
@@ -36,9 +31,6 @@ pub struct LifterConfig {
     pub z_q_m2: f64,
     /// Frames the Z filter may stand in for a missing reading.
     pub max_coast_frames: u32,
-    /// A reading further from the Z filter's prediction than this many standard deviations of
-    /// the innovation is not the marker's surface.
-    pub gate_sigma: f64,
 }
 
 impl Default for LifterConfig {
@@ -49,7 +41,6 @@ impl Default for LifterConfig {
             max_from_wrist_m: 0.15,
             z_q_m2: 0.01 * 0.01,
             max_coast_frames: 15,
-            gate_sigma: 3.0,
         }
     }
 }
@@ -80,7 +71,7 @@ pub struct Lifted {
 /// tip covered a few pixels of its window, and the nearest-reading rule took that finger's
 /// depth, 47-70 mm in front of the marker, for four frames (the largest errors of the runs).
 pub fn window_depth(frame: &Frame, u: f64, v: f64, window: u32, foreground_m: f64) -> Option<f64> {
-    let vals = window_readings(frame, u, v, window);
+    let vals = window_readings(frame, u, v, window, |_, _| true);
     let centre = frame.depth_at(u.round() as i64, v.round() as i64);
     let (lo, hi) = if centre > 0 {
         let half = foreground_m * 500.0;
@@ -89,36 +80,58 @@ pub fn window_depth(frame: &Frame, u: f64, v: f64, window: u32, foreground_m: f6
         let near = f64::from(*vals.iter().min()?);
         (near, near + foreground_m * 1000.0)
     };
-    band_median(vals, lo, hi, 1)
+    band_median(vals, lo, hi)
 }
 
-/// The fewest readings of the window that make a surface around a predicted depth.
-pub const MIN_SURFACE_PIXELS: usize = 3;
+/// The fewest marker-coloured readings in the window from which the marker's depth is read
+/// on its own pixels.
+pub const MIN_MARKER_PIXELS: usize = 3;
 
-/// The median of the window's valid readings within half of `foreground_m` of `anchor_m` (the
-/// marker's predicted depth), metres; `None` with fewer than [`MIN_SURFACE_PIXELS`] of them.
-pub fn window_depth_near(
+/// The marker's depth (metres) from its own pixels: the readings of the window's pixels for
+/// which `is_marker(u, v)` holds (marker-coloured: the disc itself), within half of
+/// `foreground_m` of their median; with fewer than [`MIN_MARKER_PIXELS`] of them, the
+/// surface under the centre ([`window_depth`]).
+///
+/// Why the colour: the centroid of a marker partly covered by a nearer finger can fall on that
+/// finger or on a depth hole at its edge (in the seeded power and tripod grasps a finger lies
+/// over the thumb's nail; the window then holds three surfaces 35 mm apart and the centre or
+/// nearest-reading rules took the finger's, 47-72 mm in front of the marker), while the
+/// marker-coloured pixels are the disc's own.
+pub fn marker_depth(
     frame: &Frame,
     u: f64,
     v: f64,
     window: u32,
     foreground_m: f64,
-    anchor_m: f64,
+    is_marker: impl Fn(i64, i64) -> bool,
 ) -> Option<f64> {
-    let vals = window_readings(frame, u, v, window);
-    let (c, half) = (anchor_m * 1000.0, foreground_m * 500.0);
-    band_median(vals, c - half, c + half, MIN_SURFACE_PIXELS)
+    let vals = window_readings(frame, u, v, window, is_marker);
+    if vals.len() < MIN_MARKER_PIXELS {
+        return window_depth(frame, u, v, window, foreground_m);
+    }
+    let mut sorted = vals.clone();
+    sorted.sort_unstable();
+    let mid = f64::from(sorted[sorted.len() / 2]);
+    let half = foreground_m * 500.0;
+    band_median(vals, mid - half, mid + half)
 }
 
-/// The valid depth readings (mm) of the `window` x `window` square at `(u, v)`.
-fn window_readings(frame: &Frame, u: f64, v: f64, window: u32) -> Vec<u16> {
+/// The valid depth readings (mm) of the `window` x `window` square at `(u, v)` at the pixels
+/// `keep` accepts.
+fn window_readings(
+    frame: &Frame,
+    u: f64,
+    v: f64,
+    window: u32,
+    keep: impl Fn(i64, i64) -> bool,
+) -> Vec<u16> {
     let (cu, cv) = (u.round() as i64, v.round() as i64);
     let r = i64::from(window / 2);
     let mut vals: Vec<u16> = Vec::with_capacity((window * window) as usize);
     for dv in -r..=r {
         for du in -r..=r {
             let d = frame.depth_at(cu + du, cv + dv);
-            if d > 0 {
+            if d > 0 && keep(cu + du, cv + dv) {
                 vals.push(d);
             }
         }
@@ -126,12 +139,12 @@ fn window_readings(frame: &Frame, u: f64, v: f64, window: u32) -> Vec<u16> {
     vals
 }
 
-/// The median (metres) of the readings (mm) in `[lo, hi]` mm, if at least `min` of them.
-fn band_median(mut vals: Vec<u16>, lo: f64, hi: f64, min: usize) -> Option<f64> {
+/// The median (metres) of the readings (mm) in `[lo, hi]` mm, if any.
+fn band_median(mut vals: Vec<u16>, lo: f64, hi: f64) -> Option<f64> {
     vals.retain(|&d| (lo..=hi).contains(&f64::from(d)));
     vals.sort_unstable();
     let n = vals.len();
-    if n < min.max(1) {
+    if n == 0 {
         return None;
     }
     let mid = if n % 2 == 1 {
@@ -140,12 +153,6 @@ fn band_median(mut vals: Vec<u16>, lo: f64, hi: f64, min: usize) -> Option<f64> 
         (f64::from(vals[n / 2 - 1]) + f64::from(vals[n / 2])) / 2.0
     };
     Some(mid / 1000.0)
-}
-
-/// The depth sensor's noise variance at `z` (the quadratic model of `docs/teleop/lwr.md`
-/// section 2), m^2.
-fn sensor_var(z: f64) -> f64 {
-    (1.6e-3 * z * z).powi(2)
 }
 
 /// A 1-D random-walk Kalman filter on one marker's depth.
@@ -184,10 +191,12 @@ impl Lifter {
     }
 
     /// Lift the markers measured this frame; coasting markers have no 3-D point.
+    /// `is_marker(u, v)` says whether a pixel is marker-coloured ([`marker_depth`]).
     pub fn lift(
         &mut self,
         frame: &Frame,
         tracks: &[MarkerTrack; MARKERS],
+        is_marker: impl Fn(i64, i64) -> bool,
     ) -> [Option<Lifted>; MARKERS] {
         let wrist_z = self.wrist_depth();
         let mut out = [None; MARKERS];
@@ -205,27 +214,18 @@ impl Lifter {
                 continue;
             }
             let [u, v] = t.pixel;
-            let near_wrist =
-                |z: &f64| reference.is_none_or(|w| (z - w).abs() <= self.cfg.max_from_wrist_m);
-            let reading = window_depth(frame, u, v, self.cfg.window, self.cfg.foreground_m)
-                .filter(near_wrist);
-            // Against the filter's prediction while it is fresh: a reading beyond the gate is
-            // another surface; the window is read again around the prediction.
-            let fresh = f.since.is_some_and(|s| s <= self.cfg.max_coast_frames);
-            let in_gate = |z: f64| {
-                let sd = (f.var + sensor_var(f.z)).sqrt();
-                (z - f.z).abs() <= self.cfg.gate_sigma * sd
-            };
-            let reading = match reading {
-                Some(z) if fresh && !in_gate(z) => {
-                    window_depth_near(frame, u, v, self.cfg.window, self.cfg.foreground_m, f.z)
-                        .filter(|&z| in_gate(z) && near_wrist(&z))
-                }
-                r => r,
-            };
+            let reading = marker_depth(
+                frame,
+                u,
+                v,
+                self.cfg.window,
+                self.cfg.foreground_m,
+                &is_marker,
+            )
+            .filter(|z| reference.is_none_or(|w| (z - w).abs() <= self.cfg.max_from_wrist_m));
             let z = match reading {
                 Some(z) => {
-                    let r = sensor_var(z);
+                    let r = (1.6e-3 * z * z).powi(2);
                     if f.since.is_some() {
                         let k = f.var / (f.var + r);
                         f.z += k * (z - f.z);
@@ -281,6 +281,11 @@ mod tests {
         }
     }
 
+    /// No pixel marker-coloured: the depth comes from the surface under the centre.
+    fn no_colour(_: i64, _: i64) -> bool {
+        false
+    }
+
     fn intr() -> Intrinsics {
         Intrinsics {
             width: 64,
@@ -330,23 +335,28 @@ mod tests {
         let mut lifter = Lifter::new(LifterConfig::default(), intr());
         let mut tracks = [tracked(30.0, 20.0); MARKERS];
         let good = flat(900);
-        let out = lifter.lift(&good, &tracks);
+        let out = lifter.lift(&good, &tracks, no_colour);
         assert!(
             out.iter()
                 .all(|o| o.is_some_and(|l| l.source == DepthSource::Window))
         );
         let hole = flat(0);
         for k in 0..LifterConfig::default().max_coast_frames {
-            let out = lifter.lift(&hole, &tracks);
+            let out = lifter.lift(&hole, &tracks, no_colour);
             let l = out[3].expect("bridged");
             assert_eq!(l.source, DepthSource::Filter, "frame {k}");
             assert!((l.position_m[2] - 0.9).abs() < 1e-9);
         }
-        assert!(lifter.lift(&hole, &tracks).iter().all(Option::is_none));
+        assert!(
+            lifter
+                .lift(&hole, &tracks, no_colour)
+                .iter()
+                .all(Option::is_none)
+        );
         // Out of range readings are zeros in the image too; a background outlier (1.5 m from
         // the wrist) is refused.
         let mut lifter = Lifter::new(LifterConfig::default(), intr());
-        lifter.lift(&good, &tracks);
+        lifter.lift(&good, &tracks, no_colour);
         let mut far = flat(900);
         for v in 0..48 {
             for u in 40..64 {
@@ -354,45 +364,42 @@ mod tests {
             }
         }
         tracks[4] = tracked(50.0, 20.0);
-        let out = lifter.lift(&far, &tracks);
+        let out = lifter.lift(&far, &tracks, no_colour);
         assert_eq!(out[4].map(|l| l.source), Some(DepthSource::Filter));
         // A coasting marker has no 3-D point.
         tracks[5].state = MarkerState::Coasting;
-        assert!(lifter.lift(&good, &tracks)[5].is_none());
+        assert!(lifter.lift(&good, &tracks, no_colour)[5].is_none());
     }
 
-    /// A nearer surface over the centre of the window (a finger lying in front of the thumb's
-    /// nail in a fist): the centre's surface is 60 mm in front of the marker's filtered depth,
-    /// beyond the gate, so the window is read around the prediction; with no reading there the
-    /// prediction stands in. A real move of the marker within its noise is followed.
+    /// A finger lying over the marker (the seeded power grasp's thumb nail at frame 476): the
+    /// centre pixel is a depth hole at the finger's edge and the window holds three surfaces;
+    /// the marker-coloured pixels give the marker's own, where the centre and nearest-reading
+    /// rules take the finger in front.
     #[test]
-    fn a_nearer_surface_over_the_centre_is_refused_against_the_filtered_depth() {
-        let mut lifter = Lifter::new(LifterConfig::default(), intr());
-        let tracks = [tracked(30.0, 20.0); MARKERS];
-        for _ in 0..5 {
-            lifter.lift(&flat(900), &tracks);
-        }
-        // The finger covers the centre and 15 of the 25 pixels; the marker's 10 remain.
-        let mut f = flat(900);
+    fn the_marker_coloured_pixels_give_the_depth_under_a_finger_in_front() {
+        let mut f = flat(935);
+        // A finger 67 mm in front over the left two columns, another 30 mm in front over the
+        // middle one with a hole at the centre; the disc's pixels on the right two columns.
         for dv in -2i64..=2 {
             for du in -2i64..=0 {
-                f.depth_mm[((20 + dv) * 64 + 30 + du) as usize] = 840;
+                let z = if du <= -1 { 868 } else { 905 };
+                f.depth_mm[((20 + dv) * 64 + 30 + du) as usize] = z;
             }
         }
-        assert_eq!(window_depth(&f, 30.0, 20.0, 5, 0.04), Some(0.84));
-        let out = lifter.lift(&f, &tracks);
-        let l = out[3].expect("lifted");
-        assert_eq!(l.source, DepthSource::Window);
-        assert!((l.position_m[2] - 0.9).abs() < 1e-9, "{:?}", l.position_m);
-        // The whole window on the finger: the filter's depth, not the finger's.
-        let out = lifter.lift(&flat(840), &tracks);
-        let l = out[3].expect("bridged");
-        assert_eq!(l.source, DepthSource::Filter);
-        assert!((l.position_m[2] - 0.9).abs() < 1e-9);
-        // A move of 8 mm in a frame is the marker's own.
-        let out = lifter.lift(&flat(908), &tracks);
-        let l = out[3].expect("lifted");
-        assert_eq!(l.source, DepthSource::Window);
-        assert!((l.position_m[2] - 0.908).abs() < 1e-9);
+        f.depth_mm[20 * 64 + 30] = 0;
+        let disc = |u: i64, _: i64| u >= 31;
+        assert_eq!(window_depth(&f, 30.0, 20.0, 5, 0.04), Some(0.868));
+        assert_eq!(marker_depth(&f, 30.0, 20.0, 5, 0.04, disc), Some(0.935));
+        // Too few marker pixels: the centre rule.
+        let speck = |u: i64, v: i64| u == 32 && v == 20;
+        assert_eq!(marker_depth(&f, 30.0, 20.0, 5, 0.04, speck), Some(0.868));
+        // Through the lifter.
+        let mut lifter = Lifter::new(LifterConfig::default(), intr());
+        let tracks = [tracked(30.0, 20.0); MARKERS];
+        let out = lifter.lift(&f, &tracks, disc);
+        assert!(
+            out.iter()
+                .all(|l| l.is_some_and(|l| (l.position_m[2] - 0.935).abs() < 1e-9))
+        );
     }
 }

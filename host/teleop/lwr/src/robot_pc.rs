@@ -291,7 +291,10 @@ impl RobotPc {
         }
         self.target = Some(p);
         self.stats.targets += 1;
-        match self.ik.solve_projected_with(&p, &rotation, self.redundancy, self.interp.target()) {
+        match self
+            .ik
+            .solve_projected_with(&p, &rotation, self.redundancy, self.interp.target())
+        {
             Ok(s) => {
                 self.stats.saturated += u64::from(s.saturated);
                 self.stats.singular += u64::from(s.singular.any());
@@ -737,8 +740,8 @@ mod tests {
     /// and the soft limits are never left; a bad angle is refused by name.
     #[test]
     fn the_arm_angle_redundancy_holds_the_targets_with_the_elbow_turned() {
-        let ik = LwrIk::for_robot(&inhand_teleop::kin::Robot::by_name("kuka-lwr4").unwrap())
-            .unwrap();
+        let ik =
+            LwrIk::for_robot(&inhand_teleop::kin::Robot::by_name("kuka-lwr4").unwrap()).unwrap();
         // The home configuration (q3 = 0, the shoulder turned back) has its elbow at an arm
         // angle of pi; the elbow is turned 0.4 rad from there, the way that keeps q1 inside
         // its soft limit (the other way, -pi + 0.4, turns q1 past -160 deg near home).

@@ -98,6 +98,10 @@ pub struct TrackerConfig {
     pub lost_var_px2: f64,
     /// A fingertip is at most this many times its calibrated image length from its MCP.
     pub tip_reach: f64,
+    /// A fingertip is at most this many times its calibrated 3-D length from its MCP (spec
+    /// A5: `L_f <= 1.2 L_ext`); with the labelling frame's depth
+    /// ([`Tracker::set_reach_from_3d`]) the image reach is the image of that sphere.
+    pub tip_reach_3d: f64,
     /// An occluded fingertip is re-acquired by a free measurement at most this far from its
     /// finger's line (its MCP and the calibrated MCP-to-tip direction), pixels, and at most
     /// half as far as from any other finger's line.
@@ -120,6 +124,7 @@ impl Default for TrackerConfig {
             occluded_after: 3,
             lost_var_px2: 100.0,
             tip_reach: 1.3,
+            tip_reach_3d: 1.2,
             reacquire_px: 10.0,
             seed: 1,
         }
@@ -143,6 +148,7 @@ impl TrackerConfig {
             ("gate_d2", self.gate_d2),
             ("lost_var_px2", self.lost_var_px2),
             ("tip_reach", self.tip_reach),
+            ("tip_reach_3d", self.tip_reach_3d),
             ("reacquire_px", self.reacquire_px),
         ] {
             if !(v.is_finite() && v > 0.0) {
@@ -215,6 +221,8 @@ pub struct Tracker {
     /// calibrated MCP-to-tip vector turned and scaled as its wrist-to-MCP ray has been
     /// ([`finger_dirs`]).
     ray_px: [[f64; 2]; 5],
+    /// How far each finger's tip may be from its MCP in the image, pixels.
+    reach_px: [f64; 5],
     /// The largest variance of a coasting palm marker while another palm marker is measured:
     /// its gate stays within half the calibration frame's smallest palm-marker spacing.
     palm_coast_var: f64,
@@ -234,6 +242,7 @@ impl Tracker {
             particles: Vec::new(),
             tip_dir_px: [[0.0; 2]; 5],
             ray_px: [[0.0; 2]; 5],
+            reach_px: [0.0; 5],
             palm_coast_var: 0.0,
             rng,
         }
@@ -292,6 +301,7 @@ impl Tracker {
             self.tip_dir_px[f] = [t[0] - m[0], t[1] - m[1]];
             let w = pixels[WRIST];
             self.ray_px[f] = [m[0] - w[0], m[1] - w[1]];
+            self.reach_px[f] = (self.cfg.tip_reach * (t[0] - m[0]).hypot(t[1] - m[1])).max(10.0);
         }
         self.particles = vec![
             Particle {
@@ -303,6 +313,30 @@ impl Tracker {
             };
             n
         ];
+    }
+
+    /// The fingertips' image reach from the labelling frame's 3-D markers (camera frame,
+    /// metres; `fx` the focal length in pixels): the image of the sphere of
+    /// [`TrackerConfig::tip_reach_3d`] times each finger's tip-MCP length around its MCP,
+    /// `fx R / sqrt(Z^2 - R^2)`, where it exceeds the image reach of [`Tracker::initialise`].
+    ///
+    /// Why: in the labelling frame the fingers lean towards the camera and their image is
+    /// foreshortened; a curling finger turns across the view and its nail's image moves further
+    /// from its MCP than the extended finger's (on the seeded power grasps the little and ring
+    /// nails reached 1.29-1.30 image lengths, past the image reach of 1.3, and a nail dropped
+    /// there was then taken by the neighbouring finger: the in-grasp identity switches).
+    pub fn set_reach_from_3d(&mut self, points_m: &[[f64; 3]; MARKERS], fx: f64) {
+        let ratio = self.cfg.tip_reach_3d;
+        for (f, reach) in self.reach_px.iter_mut().enumerate() {
+            let (m, t) = (points_m[1 + f], points_m[6 + f]);
+            let len =
+                ((t[0] - m[0]).powi(2) + (t[1] - m[1]).powi(2) + (t[2] - m[2]).powi(2)).sqrt();
+            let r = ratio * len;
+            let z = m[2];
+            if z > r && r.is_finite() && fx.is_finite() && fx > 0.0 {
+                *reach = reach.max(fx * r / (z * z - r * r).sqrt());
+            }
+        }
     }
 
     /// One frame's measurements in, the best hypothesis's markers out (all `Unknown` before
@@ -320,9 +354,7 @@ impl Tracker {
         }
         match cfg.kind {
             TrackerKind::Rbmcda => {
-                let reach = self
-                    .tip_dir_px
-                    .map(|d| (cfg.tip_reach * d[0].hypot(d[1])).max(10.0));
+                let reach = self.reach_px;
                 let palm_var = self.palm_coast_var;
                 for p in &mut self.particles {
                     let before = p.mean;

@@ -320,3 +320,35 @@ fn a_fingers_line_turns_and_scales_with_its_wrist_to_mcp_ray() {
         );
     }
 }
+
+/// A curling finger's nail moving out past 1.3 image lengths of its MCP: the image reach drops
+/// it, the reach from the labelling frame's 3-D lengths (the sphere of 1.2 lengths around the
+/// MCP, foreshortening undone) keeps it.
+#[test]
+fn the_3d_reach_keeps_a_nail_the_foreshortened_image_reach_drops() {
+    let run = |with_3d: bool| {
+        let mut t = tracker(TrackerKind::Rbmcda);
+        if with_3d {
+            // MCPs at 0.9 m, tips 0.13 m from them: the reach is 525 * 0.156 / sqrt(0.9^2 -
+            // 0.156^2) = 92 px against 1.3 * 60 = 78 px in the image.
+            let mut pts = [[0.0, 0.0, 0.9]; MARKERS];
+            for f in 0..5 {
+                pts[6 + f] = [0.0, -0.13, 0.9];
+            }
+            t.set_reach_from_3d(&pts, 525.0);
+        }
+        let mut pos = start();
+        let mut rng = Rng::new(3);
+        let mut last = t.step(&measure(&pos, &[], &[], &mut rng));
+        for k in 1..=6 {
+            pos[7] = [272.0, 200.0 - 4.0 * f64::from(k)];
+            last = t.step(&measure(&pos, &[], &[], &mut rng));
+        }
+        (last[7], pos[7])
+    };
+    let (image_only, _) = run(false);
+    assert_ne!(image_only.state, MarkerState::Tracked);
+    let (with_3d, at) = run(true);
+    assert_eq!(with_3d.state, MarkerState::Tracked);
+    assert!((with_3d.pixel[0] - at[0]).hypot(with_3d.pixel[1] - at[1]) < 3.0);
+}
