@@ -68,6 +68,7 @@ fn the_quick_demo_runs_everything_and_its_index_shows_every_plot_and_recording()
         "scenario-handover",
         "scenario-pencil",
         "lwr-power",
+        "lwr-handover-trigger",
         "highspeed-power",
         "go1",
         "go1-mission",

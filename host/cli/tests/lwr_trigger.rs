@@ -1,7 +1,7 @@
 //! `inhand teleop lwr run --grasp-trigger handover` at the command line
 //! (`docs/teleop/trigger.md` section 5): one short trial on the event-level accelerator (the
 //! diagnostic true code keeps it short), the JSON shape, a recording with the trigger's channels,
-//! and the refusals.
+//! the plot of both grasp times, and the refusals.
 
 mod common;
 
@@ -13,6 +13,7 @@ fn one_handover_trial_the_trigger_grasps_first() {
     let dir = tempfile::tempdir().unwrap();
     let mcap = dir.path().join("run.mcap");
     let mcap = mcap.to_str().unwrap();
+    let svg = dir.path().join("times.svg");
     let v: Value = serde_json::from_str(&ok(&[
         "teleop",
         "lwr",
@@ -33,8 +34,12 @@ fn one_handover_trial_the_trigger_grasps_first() {
         "--json",
         "--record",
         mcap,
+        "--plot",
+        svg.to_str().unwrap(),
     ]))
     .unwrap();
+    let plot = std::fs::read_to_string(&svg).unwrap();
+    assert!(plot.contains("in-hand trigger") && plot.contains("operator gesture path"));
     let c = &v["comparison"];
     assert_eq!(c["trials"].as_array().unwrap().len(), 1, "{v}");
     assert_eq!(c["trigger_first"], 1, "{c}");
@@ -77,4 +82,20 @@ fn the_lwr_trigger_is_the_handover() {
     assert!(e.contains("its trigger is `handover`"), "{e}");
     let e = fails(&["teleop", "lwr", "run", "--trials", "2"]);
     assert!(e.contains("--grasp-trigger"), "{e}");
+    let dir = tempfile::tempdir().unwrap();
+    let pcap = dir.path().join("run.pcap");
+    let e = fails(&[
+        "teleop",
+        "lwr",
+        "run",
+        "--grasp-trigger",
+        "handover",
+        "--pcap",
+        pcap.to_str().unwrap(),
+    ]);
+    assert!(
+        e.contains("--pcap") && e.contains("not with --grasp-trigger"),
+        "{e}"
+    );
+    assert!(!pcap.exists());
 }

@@ -54,6 +54,8 @@ enum Demo {
     Pencil,
     /// `teleop lwr run`: the RGB-D marker arm-and-hand pipeline.
     Lwr(LwrTask),
+    /// `teleop lwr run --grasp-trigger handover`: the in-hand trigger on the LWR's hand.
+    LwrHandover,
     /// `teleop highspeed run`: the 1 kHz high-speed hand.
     Highspeed(HsSequence),
     /// `teleop go1 run`: the quadruped with its arm, on the default script.
@@ -110,7 +112,7 @@ struct Headline {
 impl Demo {
     /// The runs, longest first (so that `--jobs` packs them well).
     fn plan(quick: bool) -> Vec<Demo> {
-        let mut runs = vec![Demo::Lwr(LwrTask::Power)];
+        let mut runs = vec![Demo::LwrHandover, Demo::Lwr(LwrTask::Power)];
         if !quick {
             runs.extend([Demo::Lwr(LwrTask::Pinch), Demo::Lwr(LwrTask::Tripod)]);
         }
@@ -145,6 +147,7 @@ impl Demo {
             Demo::Handover => "scenario-handover".into(),
             Demo::Pencil => "scenario-pencil".into(),
             Demo::Lwr(t) => format!("lwr-{}", t.name()),
+            Demo::LwrHandover => "lwr-handover-trigger".into(),
             Demo::Highspeed(s) => format!("highspeed-{}", s.name()),
             Demo::Go1 => "go1".into(),
             Demo::Go1Mission => "go1-mission".into(),
@@ -165,6 +168,10 @@ impl Demo {
                 "RGB-D markers to KUKA LWR and DLR/HIT hand, {} grasp (Figs. 4-6)",
                 t.name()
             ),
+            Demo::LwrHandover => {
+                "In-hand trigger on the LWR's hand: drill handover against the operator's power gesture"
+                    .into()
+            }
             Demo::Highspeed(s) => format!(
                 "1 kHz high-speed hand, {} sequence (Exp. 1-B, Figs. 9, 14, 15)",
                 s.name()
@@ -203,6 +210,26 @@ impl Demo {
             Demo::Lwr(t) => ["teleop", "lwr", "run", "--scenario", t.name()]
                 .map(String::from)
                 .into(),
+            Demo::LwrHandover => {
+                let mut w: Vec<String> = [
+                    "teleop",
+                    "lwr",
+                    "run",
+                    "--scenario",
+                    "power",
+                    "--grasp-trigger",
+                    "handover",
+                    "--trials",
+                ]
+                .map(String::from)
+                .into();
+                w.push(trials(10, 1));
+                if quick {
+                    // The event-level engine: the same decisions, half the time.
+                    w.extend(["--accelerator".into(), "estimate".into()]);
+                }
+                w
+            }
             Demo::Highspeed(s) => ["teleop", "highspeed", "run", "--sequence", s.name()]
                 .map(String::from)
                 .into(),
@@ -339,6 +366,25 @@ impl Demo {
                         r.ee_rms_mm.map_or("-".into(), |v| format!("{v:.2} mm"))
                     ),
                     paper: "marker error always < 5 mm (Fig. 4); the right grasp".into(),
+                }
+            }
+            Demo::LwrHandover => {
+                let r: TriggerJson = serde_json::from_slice(json)?;
+                let c = r.comparison;
+                let median =
+                    |d: Option<Median>| d.map_or("-".into(), |d| format!("{:.0} ms", d.median));
+                Headline {
+                    ours: format!(
+                        "grasped {}/{}, the trigger first in {}; from the drill within reach: trigger {}, operator {} (median advantage {})",
+                        c.grasped,
+                        c.trials.len(),
+                        c.trigger_first,
+                        median(c.trigger),
+                        median(c.operator),
+                        ms(c.median_advantage_ms)
+                    ),
+                    paper: "target: >= 9 of 10 grasped, >= 200 ms before the operator's gesture"
+                        .into(),
                 }
             }
             Demo::Highspeed(_) => {
@@ -488,6 +534,26 @@ struct LwrMarkers {
     under_5mm: f64,
     p99_mm: f64,
     id_switches: u64,
+}
+
+#[derive(Deserialize)]
+struct TriggerJson {
+    comparison: ComparisonJson,
+}
+
+#[derive(Deserialize)]
+struct ComparisonJson {
+    trials: Vec<serde::de::IgnoredAny>,
+    grasped: u32,
+    trigger_first: u32,
+    trigger: Option<Median>,
+    operator: Option<Median>,
+    median_advantage_ms: Option<f64>,
+}
+
+#[derive(Clone, Copy, Deserialize)]
+struct Median {
+    median: f64,
 }
 
 #[derive(Deserialize)]
@@ -688,6 +754,7 @@ fn display_rank(d: Demo) -> u32 {
         Demo::Handover => 2,
         Demo::Pencil => 3,
         Demo::Lwr(t) => 10 + t as u32,
+        Demo::LwrHandover => 13,
         Demo::Highspeed(s) => 20 + s as u32,
         Demo::Go1 => 30,
         Demo::Go1Mission => 31,

@@ -104,7 +104,13 @@ pub fn run(a: Args) -> Result<()> {
     };
     c.faults.t2 = super::t2_faults(a.seed, a.faults);
     if a.trigger.grasp_trigger.is_some() {
-        return super::trigger::run(&a.trigger, c, a.seed, a.json, &a.rec);
+        if let Some(p) = &a.pcap.pcap {
+            anyhow::bail!(
+                "--pcap {}: not with --grasp-trigger (capture the pipeline's datagrams in a run without it, the in-hand EtherCAT frames with `inhand scenario handover --pcap`)",
+                p.display()
+            );
+        }
+        return super::trigger::run(&a.trigger, c, a.seed, a.json, &a.rec, a.plot.as_deref());
     }
     let mut sinks = a.rec.open(a.pcap.pcap.as_deref())?;
     let mut tap = sinks.tap();

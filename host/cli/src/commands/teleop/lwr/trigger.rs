@@ -5,9 +5,10 @@
 //! power-gesture path.
 
 use std::borrow::Cow;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
+use inhand_plot::series::{Panel, Series, TimeSeries};
 use inhand_scenario::Setup;
 use inhand_system::mcu::FlashImage;
 use inhand_system::mcu::flash::{FlashObject, STM32H753_FLASH_BYTES};
@@ -62,6 +63,7 @@ pub fn run(
     seed: u64,
     json: bool,
     rec: &RecordArgs,
+    plot: Option<&Path>,
 ) -> Result<()> {
     match a.grasp_trigger {
         Some(GraspTrigger::Handover) => {}
@@ -131,6 +133,9 @@ pub fn run(
     }
     sinks.finish()?;
     let comparison = Comparison::of(trials.iter().map(|t| t.times).collect());
+    if let Some(p) = plot {
+        draw(&comparison, p).with_context(|| format!("--plot {}", p.display()))?;
+    }
     let accelerator = match a.accelerator {
         Accelerator::Cycle => "cycle",
         Accelerator::Estimate => "estimate",
@@ -155,5 +160,33 @@ pub fn run(
         run.reaction_s * 1e3
     );
     out!("{}", comparison.table());
+    Ok(())
+}
+
+/// The grasp times of each trial from the drill within reach: the in-hand trigger's and the
+/// operator's gesture path's.
+fn draw(c: &Comparison, path: &Path) -> Result<()> {
+    let series =
+        |name: &str, f: fn(&inhand_teleop_trigger::compare::Trial) -> Option<f64>| Series {
+            name: name.into(),
+            points: c
+                .trials
+                .iter()
+                .filter_map(|t| f(t).map(|ms| (f64::from(t.trial), ms)))
+                .collect(),
+        };
+    let fig = TimeSeries::new(
+        "LWR handover: grasp command after the drill came within reach",
+        "trial",
+        vec![Panel {
+            title: "in-hand trigger against the operator's power gesture".into(),
+            y_desc: "ms after the event".into(),
+            series: vec![
+                series("in-hand trigger", |t| t.trigger_after_event_ms()),
+                series("operator gesture path", |t| t.operator_after_event_ms()),
+            ],
+        }],
+    )?;
+    inhand_plot::save(&fig, path)?;
     Ok(())
 }
