@@ -6,11 +6,9 @@
 mod common;
 
 use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use common::{fails, ok, s};
-use inhand_tests::pip;
 use serde_json::Value;
 
 /// Per MCAP file: messages, channels, whether each channel's log times rise, or the reader's
@@ -37,16 +35,6 @@ for path in sys.argv[1:]:
     out[path] = r
 print(json.dumps(out))
 "#;
-
-fn python() -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("mcap-venv");
-    pip::venv(
-        &dir,
-        &["mcap==1.6.0", "jsonschema==4.26.0"],
-        &["mcap", "jsonschema"],
-    )
-    .unwrap_or_else(|e| panic!("the Python environment: {e}"))
-}
 
 #[test]
 fn the_quick_demo_runs_everything_and_its_index_shows_every_plot_and_recording() {
@@ -118,7 +106,7 @@ fn the_quick_demo_runs_everything_and_its_index_shows_every_plot_and_recording()
     }
     // Every run but the accelerator's and the mission's records; every pipeline draws.
     assert_eq!(recordings.len(), runs.len() - 3, "{names:?}");
-    let read = Command::new(python())
+    let read = Command::new(common::mcap_python())
         .arg("-c")
         .arg(READER)
         .args(&recordings)

@@ -13,7 +13,6 @@ use std::process::Command;
 
 use common::{fails, ok, s};
 use inhand_teleop::runtime::record::Recording;
-use inhand_tests::pip;
 use inhand_tests::tshark::{self, FLAGGED, number};
 use serde_json::Value;
 
@@ -58,19 +57,9 @@ except Exception as e:
 print(json.dumps(out))
 "#;
 
-fn python() -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("mcap-venv");
-    pip::venv(
-        &dir,
-        &["mcap==1.6.0", "jsonschema==4.26.0"],
-        &["mcap", "jsonschema"],
-    )
-    .unwrap_or_else(|e| panic!("the Python environment: {e}"))
-}
-
 /// What the `mcap` package reads of `path` (`whole`: with its summary, else up to a cut).
 fn py_read(path: &Path, whole: bool) -> Value {
-    let out = Command::new(python())
+    let out = Command::new(common::mcap_python())
         .args(["-c", READER, s(path), if whole { "whole" } else { "cut" }])
         .output()
         .expect("python runs");

@@ -154,16 +154,22 @@ fn parse_rgb(s: &str) -> Result<[f32; 3], String> {
 
 /// The flash image and the names of the weights in it.
 fn flash(c: &Common) -> Result<(FlashImage, String)> {
-    if let Some(f) = &c.flash {
+    flash_image(c.flash.as_deref(), &c.packages)
+}
+
+/// The flash image of `--flash FILE`, or else one built from `--package` files (none: the
+/// built-in ruler, drill and pencil packages), and the names of the weights in it.
+pub fn flash_image(flash: Option<&Path>, packages: &[PathBuf]) -> Result<(FlashImage, String)> {
+    if let Some(f) = flash {
         return Ok((super::flash::read(f)?, f.display().to_string()));
     }
-    let packages: Vec<(String, Package)> = if c.packages.is_empty() {
+    let packages: Vec<(String, Package)> = if packages.is_empty() {
         crate::defaults::packages()?
             .into_iter()
             .map(|(name, p)| (name.to_string(), p))
             .collect()
     } else {
-        super::flash::packages(&c.packages)?
+        super::flash::packages(packages)?
     };
     let names = packages
         .iter()

@@ -43,3 +43,15 @@ pub fn fails(args: &[&str]) -> String {
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
+
+/// A Python with the `mcap` package (1.6.0) and `jsonschema` (4.26.0), installed into a
+/// virtual environment under the test target's temporary folder when missing.
+pub fn mcap_python() -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("mcap-venv");
+    inhand_tests::pip::venv(
+        &dir,
+        &["mcap==1.6.0", "jsonschema==4.26.0"],
+        &["mcap", "jsonschema"],
+    )
+    .unwrap_or_else(|e| panic!("the Python environment: {e}"))
+}

@@ -10,8 +10,6 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use inhand_plot::series::{Panel, Series, TimeSeries};
 use inhand_scenario::Setup;
-use inhand_system::mcu::FlashImage;
-use inhand_system::mcu::flash::{FlashObject, STM32H753_FLASH_BYTES};
 use inhand_teleop::runtime::record::msg::Decision as DecisionMsg;
 use inhand_teleop_lwr::pipeline::PipelineConfig;
 use inhand_teleop_trigger::compare::Comparison;
@@ -73,26 +71,7 @@ pub fn run(
         ),
         None => bail!("--grasp-trigger is required"),
     }
-    let (flash, weights) = match &a.flash {
-        Some(f) => (crate::commands::flash::read(f)?, f.display().to_string()),
-        None => {
-            let packages = crate::defaults::packages()?;
-            let names = packages
-                .iter()
-                .map(|(n, _)| *n)
-                .collect::<Vec<_>>()
-                .join(", ");
-            let objects = packages
-                .iter()
-                .map(|(_, p)| FlashObject::from_package(p))
-                .collect();
-            (
-                FlashImage::build(objects, STM32H753_FLASH_BYTES)
-                    .context("building the flash image")?,
-                names,
-            )
-        }
-    };
+    let (flash, weights) = crate::commands::scenario::flash_image(a.flash.as_deref(), &[])?;
     let mut setup = Setup::new(flash, "drill")?;
     setup.accelerator = a.accelerator.into();
     let mut sinks = rec.open(None)?;
